@@ -1,0 +1,482 @@
+"""RobotModel and its plain data: joints, rigid bodies, payload, friction, external wrench.
+
+A model is an n-joint serial chain. Joint k moves link k relative to link k−1 by
+
+    A_k(q_k) = before_k · exp(Q_k q_k) · after_k,
+
+with fixed 4x4 transforms `before_k`, `after_k` and Q_k the joint's generator about (revolute) or along (prismatic)
+its unit `axis`, expressed in the frame between them. Standard DH, modified DH and URDF joints are all this form.
+T_j = A_1 ⋯ A_j is link j's pose in the base frame; link j's rigid body is given in frame j.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_dynamics.errors import ModelError, StateError
+from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
+
+Vector = NDArray[np.float64]
+Method = Literal["fast", "explicit"]
+WrenchFrame = Literal["tip", "base"]
+
+# Physical validity is checked with a tolerance relative to the body's own scale, so that rounding in a file
+# (a cylinder's inertia written to six digits) is not called unphysical.
+_VALIDITY_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Mass m, centre of mass c and inertia tensor I_c about c, all in the axes of the frame the body is given in."""
+
+    mass: float = 0.0
+    com: Vector = field(default_factory=lambda: np.zeros(3))
+    inertia: Matrix = field(default_factory=lambda: np.zeros((3, 3)))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "com", np.array(self.com, dtype=float).reshape(3))
+        object.__setattr__(self, "inertia", np.array(self.inertia, dtype=float).reshape(3, 3))
+
+    def inertia_about_origin(self) -> Matrix:
+        """I_o = I_c + m (|c|² 1 − c cᵀ), the parallel-axis theorem."""
+        c = self.com
+        return self.inertia + self.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+
+    def pseudo_inertia(self) -> Matrix:
+        """J = [[tr(I_o)/2 · 1 − I_o, m c], [m cᵀ, m]], the lecture's 4x4 pseudo-inertia (∫ r̄ r̄ᵀ dm)."""
+        I_o = self.inertia_about_origin()
+        J = np.zeros((4, 4))
+        J[:3, :3] = 0.5 * np.trace(I_o) * np.eye(3) - I_o
+        J[:3, 3] = J[3, :3] = self.mass * self.com
+        J[3, 3] = self.mass
+        return J
+
+    def transformed(self, T: Matrix) -> RigidBody:
+        """The same body described in frame A, given T = pose of its frame B in A: c' = R c + p, I' = R I Rᵀ."""
+        R, p = T[:3, :3], T[:3, 3]
+        return RigidBody(self.mass, R @ self.com + p, R @ self.inertia @ R.T)
+
+    def __add__(self, other: RigidBody) -> RigidBody:
+        """Two bodies in one frame, rigidly joined: masses add, c is the weighted mean, inertias add about it."""
+        m = self.mass + other.mass
+        if m == 0.0:
+            return RigidBody(0.0, np.zeros(3), self.inertia + other.inertia)
+        c = (self.mass * self.com + other.mass * other.com) / m
+        I_o = self.inertia_about_origin() + other.inertia_about_origin()
+        return RigidBody(m, c, I_o - m * (float(c @ c) * np.eye(3) - np.outer(c, c)))
+
+    def validate(self, where: str) -> None:
+        """Raise ModelError unless m ≥ 0, everything is finite, I_c is symmetric and the pseudo-inertia J ⪰ 0.
+
+        J ⪰ 0 is the full condition for a physically realisable body (Wensing, Kim & Slotine 2017): it implies
+        I_c ⪰ 0 and the triangle inequalities Ixx + Iyy ≥ Izz of the principal moments.
+        """
+        if not (np.isfinite(self.mass) and np.all(np.isfinite(self.com)) and np.all(np.isfinite(self.inertia))):
+            raise ModelError(f"{where}: mass, centre of mass and inertia must be finite numbers")
+        if self.mass < 0.0:
+            raise ModelError(f"{where}: negative mass {self.mass:g} kg")
+        I = self.inertia
+        scale = max(float(np.max(np.abs(I))), 1e-300)
+        if np.max(np.abs(I - I.T)) > _VALIDITY_RTOL * scale:
+            raise ModelError(f"{where}: inertia tensor is not symmetric")
+        moments = np.linalg.eigvalsh(I)
+        if moments[0] < -_VALIDITY_RTOL * scale:
+            raise ModelError(f"{where}: inertia not physically valid: a principal moment is negative ({moments[0]:g})")
+        a, b, c = moments
+        if a + b < c - 1e-6 * scale:
+            raise ModelError(
+                f"{where}: inertia not physically valid: principal moments {a:g}, {b:g}, {c:g} break the triangle "
+                "inequality (the two smaller must add to at least the largest)"
+            )
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One moving joint: A(q) = before · exp(Q q) · after, Q about/along the unit `axis` in the frame between."""
+
+    name: str
+    kind: int  # REVOLUTE or PRISMATIC
+    axis: Vector
+    before: Matrix
+    after: Matrix
+    effort_limit: float | None = None
+
+    @property
+    def kind_name(self) -> str:
+        return "revolute" if self.kind == REVOLUTE else "prismatic"
+
+
+@dataclass(frozen=True)
+class Friction:
+    """τ_f = viscous · q̇ + coulomb · tanh(q̇ / smoothing): Coulomb friction smoothed within ±smoothing of q̇ = 0."""
+
+    viscous: Vector
+    coulomb: Vector
+    smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
+
+    def torque(self, qd: Vector) -> Vector:
+        """τ_f for one state (n,) or a batch (N, n)."""
+        return self.viscous * qd + self.coulomb * np.tanh(qd / self.smoothing)
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.viscous) or np.any(self.coulomb))
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """A constant wrench w = (force, torque) that the robot exerts on its environment at the tip frame's origin.
+
+    Expressed in the tip frame (it turns with the tool) or the base frame. The joint torque needed to hold it is
+    +Jᵀ w, J the tip's geometric Jacobian (linear rows first) in the same frame as w. Equivalently the environment
+    pushes back with −w, and the equation of motion is D q̈ + h + C = τ + Jᵀ(−w).
+    """
+
+    force: Vector
+    torque: Vector
+    frame: WrenchFrame = "tip"
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.force) or np.any(self.torque))
+
+
+@dataclass(frozen=True)
+class Terms:
+    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum."""
+
+    inertia: Vector  # D(q) q̈
+    coriolis: Vector  # h(q, q̇)
+    gravity: Vector  # C(q)
+    friction: Vector  # τ_f(q̇)
+    external: Vector  # +Jᵀ w
+
+    @property
+    def total(self) -> Vector:
+        """τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w."""
+        return self.inertia + self.coriolis + self.gravity + self.friction + self.external
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The arrays the numerical kernels read: everything about a model that the dynamics needs, nothing else."""
+
+    kinds: NDArray[np.int64]  # (n,) REVOLUTE / PRISMATIC
+    axes: Matrix  # (n, 3)
+    before: Matrix  # (n, 4, 4)
+    after: Matrix  # (n, 4, 4)
+    pseudo_inertia: Matrix  # (n, 4, 4): J_j in frame j, payload included
+    mass: Vector  # (n,)
+    com: Matrix  # (n, 3): r̄_j in frame j
+    gravity: Vector  # (3,)
+    tip: Matrix  # (4, 4): the tip frame in frame n
+
+    @property
+    def dof(self) -> int:
+        return len(self.kinds)
+
+
+class RobotModel:
+    """A serial chain with its rigid bodies, and the Lagrange–Euler terms of its inverse dynamics.
+
+    Gravity, payload, friction and the external wrench can be changed at any time; the chain's geometry and
+    bodies are fixed at load time.
+    """
+
+    def __init__(
+        self,
+        joints: list[Joint],
+        bodies: list[RigidBody],
+        *,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        tip: Matrix | None = None,
+        base_link: str = "base",
+        tip_link: str = "tip",
+        source: str = "<model>",
+        locked_joints: tuple[str, ...] = (),
+    ) -> None:
+        if not joints:
+            raise ModelError("the chain has no moving joints", source=source)
+        if len(bodies) != len(joints):
+            raise ModelError(f"{len(joints)} joints but {len(bodies)} link bodies", source=source)
+        names = [j.name for j in joints]
+        if len(set(names)) != len(names):
+            raise ModelError(f"duplicate joint names in {names}", source=source)
+        for joint, body in zip(joints, bodies):
+            body.validate(f"{source}: body of the link moved by joint '{joint.name}'")
+        self.source = source
+        self.base_link = base_link
+        self.tip_link = tip_link
+        self.locked_joints = tuple(locked_joints)
+        self._joints = tuple(joints)
+        self._bodies = tuple(bodies)
+        self._tip = np.eye(4) if tip is None else np.array(tip, dtype=float)
+        n = len(joints)
+        self._gravity = np.zeros(3)
+        self._payload: RigidBody | None = None
+        self._friction = Friction(np.zeros(n), np.zeros(n))
+        self._wrench = Wrench(np.zeros(3), np.zeros(3))
+        self.set_gravity(gravity)
+        self._chain = self._build_chain()
+
+    # ------------------------------------------------------------------ plain facts
+    @property
+    def joints(self) -> tuple[Joint, ...]:
+        return self._joints
+
+    @property
+    def bodies(self) -> tuple[RigidBody, ...]:
+        """Each link's own body in its frame, without the payload."""
+        return self._bodies
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self._joints]
+
+    @property
+    def dof(self) -> int:
+        return len(self._joints)
+
+    @property
+    def effort_limits(self) -> Vector:
+        """Per-joint |τ| limits (URDF `<limit effort>`); inf where none is given."""
+        return np.array([np.inf if j.effort_limit is None else j.effort_limit for j in self._joints])
+
+    @property
+    def gravity(self) -> Vector:
+        return self._gravity.copy()
+
+    @property
+    def payload(self) -> RigidBody | None:
+        return self._payload
+
+    @property
+    def friction(self) -> Friction:
+        return self._friction
+
+    @property
+    def wrench(self) -> Wrench:
+        return self._wrench
+
+    @property
+    def chain(self) -> Chain:
+        return self._chain
+
+    def describe(self) -> str:
+        """The model in one line."""
+        kinds = "".join("R" if j.kind == REVOLUTE else "P" for j in self._joints)
+        extra = []
+        if self._payload is not None and self._payload.mass > 0:
+            extra.append(f"payload {self._payload.mass:g} kg")
+        if self._friction.active:
+            extra.append("friction")
+        if self._wrench.active:
+            extra.append(f"wrench ({self._wrench.frame} frame)")
+        if self.locked_joints:
+            extra.append(f"locked {','.join(self.locked_joints)}")
+        g = ", ".join(f"{v:g}" for v in self._gravity)
+        tail = f"; {'; '.join(extra)}" if extra else ""
+        return f"{self.source}: {self.dof}-DoF {kinds} chain {self.base_link} → {self.tip_link}, g = ({g}){tail}"
+
+    # ------------------------------------------------------------------ configuration without reloading
+    def set_gravity(self, gravity: ArrayLike) -> None:
+        """Set the gravity vector (m/s², base frame)."""
+        g = _vector(gravity, 3, "gravity")
+        self._gravity = g
+        if hasattr(self, "_chain"):
+            self._chain = replace(self._chain, gravity=g.copy())
+
+    def set_payload(self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> None:
+        """Attach a payload to the tip link: mass, centre of mass and inertia about it, in the tip frame.
+
+        It adds to the last link's own body; it never replaces it. `inertia` is a 3x3 tensor or the six values
+        (ixx, ixy, ixz, iyy, iyz, izz) in URDF's sign convention; default zero (a point mass).
+        """
+        I = np.zeros((3, 3)) if inertia is None else inertia_tensor(inertia, "payload.inertia")
+        body = RigidBody(_scalar(mass, "payload.mass"), _vector(com, 3, "payload.com"), I)
+        body.validate("payload")
+        self._payload = body
+        self._chain = self._build_chain()
+
+    def clear_payload(self) -> None:
+        """Remove the payload."""
+        self._payload = None
+        self._chain = self._build_chain()
+
+    def set_friction(self, viscous: ArrayLike = 0.0, coulomb: ArrayLike = 0.0, smoothing: float = 1e-3) -> None:
+        """Per-joint viscous (N·m·s/rad) and Coulomb (N·m) friction; scalars apply to every joint."""
+        n = self.dof
+        v = _per_joint(viscous, n, "friction.viscous")
+        c = _per_joint(coulomb, n, "friction.coulomb")
+        if np.any(v < 0) or np.any(c < 0):
+            raise ModelError("friction coefficients must be ≥ 0")
+        s = _scalar(smoothing, "friction.smoothing")
+        if not s > 0.0:
+            raise ModelError(f"friction.smoothing must be > 0, got {s:g}")
+        self._friction = Friction(v, c, s)
+
+    def set_wrench(self, force: ArrayLike = (0, 0, 0), torque: ArrayLike = (0, 0, 0), frame: WrenchFrame = "tip") -> None:
+        """Set the constant wrench the robot exerts at the tip (see `Wrench` for the sign convention)."""
+        if frame not in ("tip", "base"):
+            raise ModelError(f"wrench.frame must be 'tip' or 'base', got {frame!r}")
+        self._wrench = Wrench(_vector(force, 3, "wrench.force"), _vector(torque, 3, "wrench.torque"), frame)
+
+    # ------------------------------------------------------------------ the terms
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
+        """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw, for one state (n,) or a batch (N, n)."""
+        q, qd, qdd = self._states(q, qd, qdd)
+        if method == "fast":
+            from robot_dynamics.dynamics import fast
+
+            inertia, coriolis, gravity = fast.lagrange_terms(self._chain, q, qd, qdd)
+        elif method == "explicit":
+            from robot_dynamics.dynamics import explicit
+
+            inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
+        else:
+            raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
+        friction = self._friction.torque(qd) if self._friction.active else np.zeros_like(q)
+        external = self.external_term(q) if self._wrench.active else np.zeros_like(q)
+        return Terms(inertia, coriolis, gravity, friction, external)
+
+    def mass_matrix(self, q: ArrayLike, *, method: Method = "fast") -> Matrix:
+        """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
+        (q,) = self._states(q)
+        if method == "explicit":
+            from robot_dynamics.dynamics import explicit
+
+            return explicit.mass_matrix(self._chain, q)
+        from robot_dynamics.dynamics import fast
+
+        return fast.mass_matrix(self._chain, q)
+
+    def coefficients(self, q: ArrayLike) -> tuple[Matrix, Matrix, Vector]:
+        """The lecture's coefficients at one configuration: D_ic (n, n), h_icd (n, n, n) and C_i (n,)."""
+        from robot_dynamics.dynamics import explicit
+
+        (q,) = self._states(q)
+        if q.ndim != 1:
+            raise StateError(f"coefficients takes one configuration of shape ({self.dof},), got {q.shape}")
+        return explicit.coefficients(self._chain, q)
+
+    def tip_pose(self, q: ArrayLike) -> Matrix:
+        """The tip frame's pose in the base frame, (4, 4)."""
+        from robot_dynamics.dynamics import explicit
+
+        (q,) = self._states(q)
+        return explicit.link_poses(self._chain, q)[-1] @ self._chain.tip
+
+    def tip_jacobian(self, q: ArrayLike) -> Matrix:
+        """The tip's geometric Jacobian in the base frame, (6, n): rows (linear velocity of the tip origin; ω)."""
+        from robot_dynamics.dynamics import explicit
+
+        (q,) = self._states(q)
+        return explicit.tip_jacobian(self._chain, q)
+
+    def external_term(self, q: ArrayLike) -> Vector:
+        """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n)."""
+        (q,) = self._states(q)
+        w = self._wrench
+        if q.ndim == 2:
+            return np.array([self.external_term(row) for row in q]).reshape(q.shape)
+        J = self.tip_jacobian(q)
+        force, torque = w.force, w.torque
+        if w.frame == "tip":
+            R = self.tip_pose(q)[:3, :3]
+            force, torque = R @ force, R @ torque
+        return J.T @ np.concatenate([force, torque])
+
+    # ------------------------------------------------------------------ internals
+    def _build_chain(self) -> Chain:
+        bodies = list(self._bodies)
+        if self._payload is not None:
+            bodies[-1] = bodies[-1] + self._payload.transformed(self._tip)
+        return Chain(
+            kinds=np.array([j.kind for j in self._joints], dtype=np.int64),
+            axes=np.array([j.axis for j in self._joints], dtype=float),
+            before=np.array([j.before for j in self._joints], dtype=float),
+            after=np.array([j.after for j in self._joints], dtype=float),
+            pseudo_inertia=np.array([b.pseudo_inertia() for b in bodies]),
+            mass=np.array([b.mass for b in bodies]),
+            com=np.array([b.com for b in bodies]),
+            gravity=self._gravity.copy(),
+            tip=self._tip.copy(),
+        )
+
+    def _states(self, *arrays: ArrayLike) -> list[NDArray[np.float64]]:
+        """Check that q, q̇, q̈ share a shape (n,) or (N, n) and are finite; return them as float arrays."""
+        names = ("q", "qd", "qdd")
+        out = []
+        for name, a in zip(names, arrays):
+            try:
+                x = np.asarray(a, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise StateError(f"{name} is not an array of numbers: {exc}") from None
+            if x.ndim not in (1, 2) or x.shape[-1] != self.dof:
+                raise StateError(f"{name} must have shape ({self.dof},) or (N, {self.dof}), got {x.shape}")
+            if out and x.shape != out[0].shape:
+                raise StateError(f"{name} has shape {x.shape} but q has {out[0].shape}")
+            if not np.all(np.isfinite(x)):
+                raise StateError(f"{name} contains NaN or Inf")
+            out.append(np.ascontiguousarray(x))
+        return out
+
+
+def _scalar(value: object, name: str) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ModelError(f"{name} must be finite, got {x}")
+    return x
+
+
+def _vector(value: ArrayLike, size: int, name: str) -> Vector:
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be a list of {size} numbers, got {value!r}") from None
+    if v.shape != (size,):
+        raise ModelError(f"{name} must be a list of {size} numbers, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ModelError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _per_joint(value: ArrayLike, n: int, name: str) -> Vector:
+    """A scalar for every joint, or one value per joint."""
+    if np.ndim(value) == 0:
+        return np.full(n, _scalar(value, name))
+    return _vector(value, n, name)
+
+
+def inertia_tensor(value: ArrayLike, name: str) -> Matrix:
+    """A 3x3 tensor, or URDF's six (ixx, ixy, ixz, iyy, iyz, izz) — the tensor's own elements, signs as written."""
+    v = np.array(value, dtype=float)
+    if v.shape == (6,):
+        ixx, ixy, ixz, iyy, iyz, izz = v
+        v = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if v.shape != (3, 3):
+        raise ModelError(f"{name} must be six numbers (ixx, ixy, ixz, iyy, iyz, izz) or a 3x3 matrix, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ModelError(f"{name} must be finite")
+    return v
+
+
+__all__ = [
+    "Chain",
+    "Friction",
+    "Joint",
+    "PRISMATIC",
+    "REVOLUTE",
+    "RigidBody",
+    "RobotModel",
+    "Terms",
+    "Wrench",
+    "inverse_transform",
+]

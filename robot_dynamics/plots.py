@@ -1,0 +1,55 @@
+"""PNG plots of the model's terms over time (matplotlib, headless)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from robot_dynamics.model import Terms
+
+FIGURE_DPI = 100
+PANEL_SIZE = (8.0, 2.6)  # inches per joint panel
+
+
+def plot_terms(
+    path: str | Path,
+    t: np.ndarray,
+    terms: Terms,
+    joint_names: Sequence[str],
+    q: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
+    """One panel per joint: τ and its inertia, Coriolis/centrifugal and gravity terms over t (and q on a twin axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: always write the file
+    import matplotlib.pyplot as plt
+
+    n = len(joint_names)
+    fig, axes = plt.subplots(n, 1, figsize=(PANEL_SIZE[0], PANEL_SIZE[1] * n), sharex=True, squeeze=False)
+    for k, ax in enumerate(axes[:, 0]):
+        ax.plot(t, terms.total[:, k], color="black", lw=1.8, label="τ (total)")
+        ax.plot(t, terms.inertia[:, k], lw=1.2, label="inertia D(q)q̈")
+        ax.plot(t, terms.coriolis[:, k], lw=1.2, label="Coriolis/centrifugal h(q,q̇)")
+        ax.plot(t, terms.gravity[:, k], lw=1.2, label="gravity C(q)")
+        for name, values in (("friction", terms.friction), ("external Jᵀw", terms.external)):
+            if np.any(values[:, k]):
+                ax.plot(t, values[:, k], lw=1.0, ls="--", label=name)
+        ax.set_ylabel(f"{joint_names[k]}\nN·m / N")
+        ax.grid(True, alpha=0.3)
+        if q is not None:
+            twin = ax.twinx()
+            twin.plot(t, q[:, k], color="gray", lw=0.8, ls=":", label="q")
+            twin.set_ylabel("q (rad / m)", color="gray")
+        if k == 0:
+            ax.legend(loc="upper right", fontsize=7, ncol=2)
+    axes[-1, 0].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=FIGURE_DPI)
+    plt.close(fig)
+    return out

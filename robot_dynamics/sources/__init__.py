@@ -1,0 +1,53 @@
+"""Where models come from: URDF (files or XML strings) and DH tables (YAML). `load_model` picks the reader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from numpy.typing import ArrayLike
+
+from robot_dynamics.errors import ModelError
+from robot_dynamics.model import RobotModel
+
+_CONFIG = Path(__file__).resolve().parent.parent / "config"  # package data; the top-level config/ links here
+
+
+def default_model_path() -> Path:
+    """The built-in default model: the lecture's two-link arm."""
+    return _CONFIG / "two_link_arm.yaml"
+
+
+def load_model(
+    source: str | Path,
+    *,
+    base_link: str | None = None,
+    tip_link: str | None = None,
+    gravity: ArrayLike | None = None,
+) -> RobotModel:
+    """Load a model from a URDF file path, a URDF XML string, or a DH file (.yaml/.yml).
+
+    `base_link`/`tip_link` choose a URDF chain (defaults: the root, and the single leaf if there is one);
+    `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)).
+    """
+    text = str(source)
+    if text.lstrip().startswith("<"):
+        from robot_dynamics.sources import urdf
+
+        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>")
+    else:
+        path = Path(text)
+        if not path.is_file():
+            raise ModelError(f"no such file: {path}")
+        if path.suffix.lower() in (".yaml", ".yml"):
+            if base_link is not None or tip_link is not None:
+                raise ModelError("base_link/tip_link apply to URDF models only; a DH file is one chain", source=str(path))
+            from robot_dynamics.sources import dh
+
+            model = dh.load_dh(path)
+        else:
+            from robot_dynamics.sources import urdf
+
+            model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link)
+    if gravity is not None:
+        model.set_gravity(gravity)
+    return model

@@ -1,0 +1,353 @@
+"""DH files: a robot as a Denavit–Hartenberg table in YAML, with each link's mass and inertia.
+
+The format (documented with an example in config/two_link_arm.yaml and the README):
+
+    name: two_link_arm
+    convention: standard            # standard: A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)
+                                    # modified: A_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i) (Craig; row i holds α_{i−1}, a_{i−1})
+    parameters: {L1: 0.5, m1: 3.0, g: 9.81}   # optional named values; any number below may be an expression of them
+    gravity: [0, -g, 0]             # required, m/s² in the base frame
+    joints:
+      - name: joint1
+        type: revolute              # revolute (q adds to theta) | prismatic (q adds to d)
+        a: L1                       # metres
+        alpha: 0                    # radians; `pi/2` etc. are fine
+        d: 0                        # metres (the offset, for a prismatic joint)
+        theta: 0                    # radians (the offset, for a revolute joint)
+        effort_limit: 50            # optional, N·m or N
+        link:                       # the link this joint moves, in its DH frame
+          mass: m1
+          com: [-L1/2, 0, 0]
+          inertia: [ixx, ixy, ixz, iyy, iyz, izz]    # about the COM, frame axes, URDF's signs; or a primitive:
+          # cylinder: {length: L1, radius: r, axis: x}   rod: {length: L1, axis: x}
+          # box: {size: [x, y, z]}    sphere: {radius: r}    point: {}      (default: a point mass)
+
+Expressions are evaluated by a small arithmetic evaluator (+ − * / **, parentheses, pi, sqrt, sin, cos) over
+the parameters, generic in the number type: the symbolic tools evaluate the same file with sympy symbols.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from robot_dynamics.errors import ModelError
+from robot_dynamics.model import Joint, RigidBody, RobotModel, inertia_tensor
+from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rot_x, rot_z, trans
+
+Expr = Any  # a number, or a string expression of the parameters, as written in the file
+PRIMITIVES = ("cylinder", "rod", "box", "sphere", "point")
+_TOP_KEYS = {"name", "convention", "parameters", "gravity", "joints"}
+_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link"}
+_LINK_KEYS = {"name", "mass", "com", "inertia", *PRIMITIVES}
+
+
+# ---------------------------------------------------------------------------------------------- plain data
+@dataclass(frozen=True)
+class DHLink:
+    """A link's body as written: mass, centre of mass, and an explicit inertia or a primitive shape."""
+
+    name: str
+    mass: Expr
+    com: tuple[Expr, Expr, Expr]
+    shape: str  # "inertia" or one of PRIMITIVES
+    shape_args: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class DHJoint:
+    """One row of the DH table, as written."""
+
+    name: str
+    kind: int
+    a: Expr
+    alpha: Expr
+    d: Expr
+    theta: Expr
+    effort_limit: Expr | None
+    link: DHLink
+
+
+@dataclass(frozen=True)
+class DHDescription:
+    """A DH file, parsed but not evaluated: the symbolic tools evaluate it with symbols, load_dh with floats."""
+
+    source: str
+    name: str
+    convention: str  # "standard" | "modified"
+    parameters: Mapping[str, Expr]
+    gravity: tuple[Expr, Expr, Expr]
+    joints: tuple[DHJoint, ...]
+
+
+# ---------------------------------------------------------------------------------------------- expressions
+_BINARY: dict[type, Callable[[Any, Any], Any]] = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+}
+_UNARY: dict[type, Callable[[Any], Any]] = {ast.USub: operator.neg, ast.UAdd: operator.pos}
+FLOAT_MATH: Mapping[str, Any] = {"pi": math.pi, "sqrt": math.sqrt, "sin": math.sin, "cos": math.cos}
+
+
+def evaluate(expr: Expr, names: Mapping[str, Any], where: str, functions: Mapping[str, Any] = FLOAT_MATH) -> Any:
+    """The value of a number or an arithmetic expression string, with `names` (and pi, sqrt, sin, cos) in scope."""
+    if isinstance(expr, bool) or expr is None:
+        raise ModelError(f"{where}: expected a number or an expression, got {expr!r}")
+    if isinstance(expr, (int, float)):
+        return float(expr) if functions is FLOAT_MATH else expr
+    if not isinstance(expr, str):
+        raise ModelError(f"{where}: expected a number or an expression, got {type(expr).__name__} {expr!r}")
+    try:
+        tree = ast.parse(expr.strip(), mode="eval")
+    except SyntaxError:
+        raise ModelError(f"{where}: cannot read {expr!r} as a number or an arithmetic expression") from None
+    return _eval_node(tree.body, names, functions, where, expr)
+
+
+def _eval_node(node: ast.AST, names: Mapping[str, Any], functions: Mapping[str, Any], where: str, text: str) -> Any:
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return float(node.value) if functions is FLOAT_MATH else node.value
+    if isinstance(node, ast.Name):
+        if node.id in names:
+            return names[node.id]
+        if node.id in functions and not callable(functions[node.id]):
+            return functions[node.id]
+        known = ", ".join(sorted(names)) or "none defined"
+        raise ModelError(f"{where}: unknown name {node.id!r} in {text!r} (parameters: {known})")
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        left = _eval_node(node.left, names, functions, where, text)
+        right = _eval_node(node.right, names, functions, where, text)
+        try:
+            return _BINARY[type(node.op)](left, right)
+        except ZeroDivisionError:
+            raise ModelError(f"{where}: division by zero in {text!r}") from None
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+        return _UNARY[type(node.op)](_eval_node(node.operand, names, functions, where, text))
+    if (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Name)
+        and callable(functions.get(node.func.id))
+        and len(node.args) == 1
+        and not node.keywords
+    ):
+        return functions[node.func.id](_eval_node(node.args[0], names, functions, where, text))
+    raise ModelError(f"{where}: {text!r} is not plain arithmetic (allowed: numbers, parameters, + - * / **, pi, sqrt, sin, cos)")
+
+
+def evaluate_parameters(
+    description: DHDescription, functions: Mapping[str, Any] = FLOAT_MATH, symbols: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The parameters' values, each in terms of those before it; `symbols` replaces chosen ones (by name)."""
+    values: dict[str, Any] = {}
+    for name, expr in description.parameters.items():
+        if symbols is not None and name in symbols:
+            values[name] = symbols[name]
+        else:
+            values[name] = evaluate(expr, values, f"{description.source}: parameters.{name}", functions)
+    return values
+
+
+# ---------------------------------------------------------------------------------------------- primitives
+def primitive_inertia(shape: str, mass: Any, args: Mapping[str, Any]) -> list[list[Any]]:
+    """I_c of a uniform primitive about its centre, axes of the link frame (works for floats and sympy alike)."""
+    zero = mass * 0
+    I = [[zero, zero, zero], [zero, zero, zero], [zero, zero, zero]]
+    if shape in ("cylinder", "rod"):
+        axis = "xyz".index(args["axis"])
+        L = args["length"]
+        r = args["radius"] if shape == "cylinder" else zero
+        for i in range(3):
+            I[i][i] = mass * r**2 / 2 if i == axis else mass * (3 * r**2 + L**2) / 12
+    elif shape == "box":
+        x, y, z = args["size"]
+        I[0][0], I[1][1], I[2][2] = mass * (y**2 + z**2) / 12, mass * (x**2 + z**2) / 12, mass * (x**2 + y**2) / 12
+    elif shape == "sphere":
+        for i in range(3):
+            I[i][i] = 2 * mass * args["radius"] ** 2 / 5
+    return I
+
+
+def link_inertia(link: DHLink, mass: Any, names: Mapping[str, Any], where: str, functions: Mapping[str, Any] = FLOAT_MATH) -> list[list[Any]]:
+    """The link's I_c (3x3 nested lists), from its explicit six values or its primitive."""
+    if link.shape == "inertia":
+        six = [evaluate(v, names, f"{where}.inertia", functions) for v in link.shape_args["values"]]
+        ixx, ixy, ixz, iyy, iyz, izz = six
+        return [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+    args: dict[str, Any] = {}
+    for key, value in link.shape_args.items():
+        if key == "axis":
+            args[key] = value
+        elif key == "size":
+            args[key] = [evaluate(v, names, f"{where}.{link.shape}.size", functions) for v in value]
+        else:
+            args[key] = evaluate(value, names, f"{where}.{link.shape}.{key}", functions)
+    return primitive_inertia(link.shape, mass, args)
+
+
+# ---------------------------------------------------------------------------------------------- reading
+def read_dh(path: str | Path) -> DHDescription:
+    """Parse a DH file into a DHDescription, checking its structure (not yet its values)."""
+    source = str(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except OSError as exc:
+        raise ModelError(f"cannot read file: {exc.strerror}", source=source) from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ModelError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=source) from None
+    return parse_dh(data, source)
+
+
+def parse_dh(data: Any, source: str) -> DHDescription:
+    """Check a DH file's loaded YAML and turn it into a DHDescription."""
+    top = _mapping(data, "the file", source, _TOP_KEYS)
+    convention = top.get("convention", "standard")
+    if convention not in ("standard", "modified"):
+        raise ModelError(f"convention must be 'standard' or 'modified', got {convention!r}", source=source)
+    parameters = _mapping(top.get("parameters", {}) or {}, "parameters", source, None)
+    for key in parameters:
+        if not isinstance(key, str) or not key.isidentifier():
+            raise ModelError(f"parameters: {key!r} is not a valid name (letters, digits, _)", source=source)
+    gravity = _triple(_required(top, "gravity", "the file", source), "gravity", source)
+    joints_data = _required(top, "joints", "the file", source)
+    if not isinstance(joints_data, list) or not joints_data:
+        raise ModelError("joints must be a non-empty list", source=source)
+    joints = tuple(_parse_joint(j, i, source) for i, j in enumerate(joints_data))
+    return DHDescription(source, str(top.get("name", Path(source).stem)), convention, dict(parameters), gravity, joints)
+
+
+def _parse_joint(data: Any, index: int, source: str) -> DHJoint:
+    where = f"joints[{index}]"
+    j = _mapping(data, where, source, _JOINT_KEYS)
+    name = str(j.get("name", f"joint{index + 1}"))
+    where = f"joints[{index}] ({name})"
+    kind_text = _required(j, "type", where, source)
+    if kind_text not in ("revolute", "prismatic"):
+        raise ModelError(f"{where}.type must be 'revolute' or 'prismatic', got {kind_text!r}", source=source)
+    link = _parse_link(_required(j, "link", where, source), f"{where}.link", name, source)
+    return DHJoint(
+        name=name,
+        kind=REVOLUTE if kind_text == "revolute" else PRISMATIC,
+        a=j.get("a", 0.0),
+        alpha=j.get("alpha", 0.0),
+        d=j.get("d", 0.0),
+        theta=j.get("theta", 0.0),
+        effort_limit=j.get("effort_limit"),
+        link=link,
+    )
+
+
+def _parse_link(data: Any, where: str, joint_name: str, source: str) -> DHLink:
+    link = _mapping(data, where, source, _LINK_KEYS)
+    shapes = [key for key in ("inertia", *PRIMITIVES) if key in link]
+    if len(shapes) > 1:
+        raise ModelError(f"{where}: give one of inertia or a primitive, not {' and '.join(shapes)}", source=source)
+    shape = shapes[0] if shapes else "point"
+    raw = link.get(shape, {}) or {}
+    if shape == "inertia":
+        if not isinstance(raw, list) or len(raw) != 6:
+            raise ModelError(f"{where}.inertia must be six values [ixx, ixy, ixz, iyy, iyz, izz]", source=source)
+        args: dict[str, Any] = {"values": raw}
+    else:
+        args = dict(_mapping(raw, f"{where}.{shape}", source, _SHAPE_KEYS[shape]))
+        for key in _SHAPE_KEYS[shape] - {"axis"}:
+            _required(args, key, f"{where}.{shape}", source)
+        if shape in ("cylinder", "rod"):
+            axis = args.get("axis", "x")
+            if axis not in ("x", "y", "z"):
+                raise ModelError(f"{where}.{shape}.axis must be x, y or z, got {axis!r}", source=source)
+            args["axis"] = axis
+        if shape == "box" and (not isinstance(args["size"], list) or len(args["size"]) != 3):
+            raise ModelError(f"{where}.box.size must be three values [x, y, z]", source=source)
+    com = _triple(link.get("com", [0, 0, 0]), f"{where}.com", source)
+    return DHLink(str(link.get("name", f"link_{joint_name}")), _required(link, "mass", where, source), com, shape, args)
+
+
+_SHAPE_KEYS: dict[str, set[str]] = {
+    "cylinder": {"length", "radius", "axis"},
+    "rod": {"length", "axis"},
+    "box": {"size"},
+    "sphere": {"radius"},
+    "point": set(),
+}
+
+
+def _mapping(data: Any, where: str, source: str, allowed: set[str] | None) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise ModelError(f"{where} must be a mapping (key: value), got {type(data).__name__}", source=source)
+    if allowed is not None:
+        unknown = sorted(set(map(str, data)) - allowed)
+        if unknown:
+            raise ModelError(f"{where}: unknown field {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})", source=source)
+    return data
+
+
+def _required(data: Mapping[str, Any], key: str, where: str, source: str) -> Any:
+    if key not in data or data[key] is None:
+        raise ModelError(f"{where}: missing field {key!r}", source=source)
+    return data[key]
+
+
+def _triple(value: Any, where: str, source: str) -> tuple[Expr, Expr, Expr]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ModelError(f"{where} must be a list of three values, got {value!r}", source=source)
+    return (value[0], value[1], value[2])
+
+
+# ---------------------------------------------------------------------------------------------- building
+def joint_frames(convention: str, kind: int, a: float, alpha: float, d: float, theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """(before, after) with A(q) = before · exp(Q_z q) · after for one DH row; q adds to θ (revolute) or d (prismatic)."""
+    if convention == "standard":  # A = Rz(θ) Tz(d) Tx(a) Rx(α)
+        if kind == REVOLUTE:
+            return rot_z(theta), trans(z=d) @ trans(x=a) @ rot_x(alpha)
+        return rot_z(theta) @ trans(z=d), trans(x=a) @ rot_x(alpha)
+    fixed = rot_x(alpha) @ trans(x=a)  # modified: A = Rx(α) Tx(a) Rz(θ) Tz(d)
+    if kind == REVOLUTE:
+        return fixed @ rot_z(theta), trans(z=d)
+    return fixed @ rot_z(theta) @ trans(z=d), np.eye(4)
+
+
+def build_model(description: DHDescription) -> RobotModel:
+    """Evaluate a DHDescription with floats into a RobotModel."""
+    src = description.source
+    names = evaluate_parameters(description)
+    joints, bodies = [], []
+    for index, row in enumerate(description.joints):
+        where = f"{src}: joints[{index}] ({row.name})"
+        a, alpha, d, theta = (evaluate(getattr(row, k), names, f"{where}.{k}") for k in ("a", "alpha", "d", "theta"))
+        before, after = joint_frames(description.convention, row.kind, a, alpha, d, theta)
+        limit = None if row.effort_limit is None else evaluate(row.effort_limit, names, f"{where}.effort_limit")
+        if limit is not None and not limit > 0:
+            raise ModelError(f"{where}.effort_limit must be > 0, got {limit:g}")
+        joints.append(Joint(row.name, row.kind, np.array([0.0, 0.0, 1.0]), before, after, limit))
+        mass = evaluate(row.link.mass, names, f"{where}.link.mass")
+        com = [evaluate(c, names, f"{where}.link.com") for c in row.link.com]
+        inertia = inertia_tensor(link_inertia(row.link, mass, names, f"{where}.link"), f"{where}.link.inertia")
+        bodies.append(RigidBody(mass, com, inertia))
+    gravity = [evaluate(g, names, f"{src}: gravity") for g in description.gravity]
+    return RobotModel(
+        joints,
+        bodies,
+        gravity=gravity,
+        base_link="base",
+        tip_link=description.joints[-1].link.name,
+        source=src,
+    )
+
+
+def load_dh(path: str | Path) -> RobotModel:
+    """Read and evaluate a DH file."""
+    return build_model(read_dh(path))

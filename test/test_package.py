@@ -1,0 +1,83 @@
+"""The package as ROS and pip see it: a colcon build's install tree, package.xml, and a ROS-free core."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SKIP = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cache", ".hypothesis"}
+
+
+def copy_sources(destination: Path) -> None:
+    """The checkout without virtualenvs, build trees and caches (colcon writes an egg-info into the source)."""
+    shutil.copytree(ROOT, destination, symlinks=True, ignore=lambda _dir, names: [n for n in names if n in SKIP or n.endswith(".egg-info")])
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory) -> Path:
+    colcon = shutil.which("colcon") or str(Path(sys.executable).parent / "colcon")
+    work = tmp_path_factory.mktemp("colcon")
+    copy_sources(work / "src" / "robot_dynamics")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    result = subprocess.run(
+        [colcon, "--log-base", "log", "build", "--base-paths", "src", "--build-base", "build", "--install-base", "install"],
+        cwd=work, env=env, capture_output=True, text=True, timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    return work / "install" / "robot_dynamics"
+
+
+def test_colcon_build_installs_share_config_and_the_ament_index_marker(colcon_install):
+    share = colcon_install / "share" / "robot_dynamics"
+    assert (share / "package.xml").is_file()
+    assert (share / "config" / "two_link_arm.yaml").is_file()
+    assert (share / "launch" / "inverse_dynamics.launch.py").is_file()
+    assert (colcon_install / "share" / "ament_index" / "resource_index" / "packages" / "robot_dynamics").is_file()
+
+
+def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_install):
+    for name in ("inverse_dynamics_node", "robot-dynamics"):
+        executable = colcon_install / "lib" / "robot_dynamics" / name
+        assert executable.is_file() and os.access(executable, os.X_OK), name
+
+
+def test_the_installed_package_finds_its_default_model(colcon_install):
+    site = next((colcon_install / "lib").glob("python3*/site-packages"))
+    code = "import robot_dynamics as r; m = r.load_model(r.default_model_path()); print(m.dof, m.joint_names)"
+    result = subprocess.run(
+        [sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(site)}, cwd=site,
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "2 ['joint1', 'joint2']"
+
+
+def test_package_xml_is_format_3_and_declares_its_dependencies():
+    from catkin_pkg.package import parse_package
+
+    package = parse_package(str(ROOT / "package.xml"))
+    assert package.package_format == 3 and package.name == "robot_dynamics"
+    assert package.get_build_type() == "ament_python"
+    run = {d.name for d in package.exec_depends}
+    assert {"rclpy", "sensor_msgs", "std_msgs", "diagnostic_msgs", "python3-numpy", "python3-yaml"} <= run
+    assert {"python3-pytest"} <= {d.name for d in package.test_depends}
+
+
+def test_the_core_imports_no_ros_module():
+    code = (
+        "import sys, numpy as np, robot_dynamics as r\n"
+        "m = r.load_model(r.default_model_path())\n"
+        "m.inverse_dynamics(np.zeros(2), np.zeros(2), np.zeros(2)); m.coefficients(np.zeros(2))\n"
+        "import robot_dynamics.dynamics.explicit, robot_dynamics.dynamics.fast, robot_dynamics.sources.urdf\n"
+        "bad = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'pinocchio'))\n"
+        "print(bad)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
