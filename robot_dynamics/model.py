@@ -17,6 +17,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from robot_dynamics.chain import Chain
+from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
 
@@ -159,25 +161,6 @@ class Terms:
     def total(self) -> Vector:
         """τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w."""
         return self.inertia + self.coriolis + self.gravity + self.friction + self.external
-
-
-@dataclass(frozen=True)
-class Chain:
-    """The arrays the numerical kernels read: everything about a model that the dynamics needs, nothing else."""
-
-    kinds: NDArray[np.int64]  # (n,) REVOLUTE / PRISMATIC
-    axes: Matrix  # (n, 3)
-    before: Matrix  # (n, 4, 4)
-    after: Matrix  # (n, 4, 4)
-    pseudo_inertia: Matrix  # (n, 4, 4): J_j in frame j, payload included
-    mass: Vector  # (n,)
-    com: Matrix  # (n, 3): r̄_j in frame j
-    gravity: Vector  # (3,)
-    tip: Matrix  # (4, 4): the tip frame in frame n
-
-    @property
-    def dof(self) -> int:
-        return len(self.kinds)
 
 
 class RobotModel:
@@ -330,12 +313,8 @@ class RobotModel:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw, for one state (n,) or a batch (N, n)."""
         q, qd, qdd = self._states(q, qd, qdd)
         if method == "fast":
-            from robot_dynamics.dynamics import fast
-
             inertia, coriolis, gravity = fast.lagrange_terms(self._chain, q, qd, qdd)
         elif method == "explicit":
-            from robot_dynamics.dynamics import explicit
-
             inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
         else:
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
@@ -347,17 +326,11 @@ class RobotModel:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
         (q,) = self._states(q)
         if method == "explicit":
-            from robot_dynamics.dynamics import explicit
-
             return explicit.mass_matrix(self._chain, q)
-        from robot_dynamics.dynamics import fast
-
         return fast.mass_matrix(self._chain, q)
 
     def coefficients(self, q: ArrayLike) -> tuple[Matrix, Matrix, Vector]:
         """The lecture's coefficients at one configuration: D_ic (n, n), h_icd (n, n, n) and C_i (n,)."""
-        from robot_dynamics.dynamics import explicit
-
         (q,) = self._states(q)
         if q.ndim != 1:
             raise StateError(f"coefficients takes one configuration of shape ({self.dof},), got {q.shape}")
@@ -365,15 +338,11 @@ class RobotModel:
 
     def tip_pose(self, q: ArrayLike) -> Matrix:
         """The tip frame's pose in the base frame, (4, 4)."""
-        from robot_dynamics.dynamics import explicit
-
         (q,) = self._states(q)
         return explicit.link_poses(self._chain, q)[-1] @ self._chain.tip
 
     def tip_jacobian(self, q: ArrayLike) -> Matrix:
         """The tip's geometric Jacobian in the base frame, (6, n): rows (linear velocity of the tip origin; ω)."""
-        from robot_dynamics.dynamics import explicit
-
         (q,) = self._states(q)
         return explicit.tip_jacobian(self._chain, q)
 

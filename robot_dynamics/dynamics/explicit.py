@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_dynamics.model import Chain
+from robot_dynamics.chain import Chain
 from robot_dynamics.spatial import Matrix, generator, inverse_transform, joint_motion
 
 Vector = np.ndarray

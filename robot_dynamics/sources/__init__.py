@@ -30,7 +30,7 @@ def load_model(
     `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)).
     """
     text = str(source)
-    if text.lstrip().startswith("<"):
+    if text.lstrip("\ufeff \t\r\n").startswith("<"):
         from robot_dynamics.sources import urdf
 
         model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>")
