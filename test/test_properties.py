@@ -42,14 +42,14 @@ def test_kinetic_energy_is_half_qd_D_qd_and_inertia_term_is_D_qdd(seed_dof):
 @settings(max_examples=25, deadline=None)
 @given(chains, st.integers(2, 6))
 def test_power_balance_holds_along_random_sine_trajectories(seed_dof, harmonics):
-    """q̇ᵀ(τ − C) = d/dt(q̇ᵀ D q̇ / 2), with the time derivative by central differences."""
+    """q̇ᵀ(τ − C) = d/dt(q̇ᵀ D q̇ / 2), with the time derivative by a fourth-order central difference."""
     seed, dof = seed_dof
     rng = np.random.default_rng(seed)
     model = random_model(rng, dof)
     from robot_dynamics.trajectory import SineTrajectory
 
     trajectory = SineTrajectory(rng.uniform(-1, 1, dof), rng.uniform(0.1, 1, dof), rng.uniform(0.1, harmonics, dof), rng.uniform(0, 6, dof))
-    t, dt = float(rng.uniform(0, 3)), 1e-5
+    t, dt = float(rng.uniform(0, 3)), 1e-4
 
     def kinetic(time: float) -> float:
         q, qd, _ = trajectory.at(time)
@@ -58,7 +58,7 @@ def test_power_balance_holds_along_random_sine_trajectories(seed_dof, harmonics)
     q, qd, qdd = trajectory.at(t)
     terms = model.inverse_dynamics(q, qd, qdd)
     power = qd @ (terms.total - terms.gravity)
-    rate = (kinetic(t + dt) - kinetic(t - dt)) / (2 * dt)
+    rate = (-kinetic(t + 2 * dt) + 8 * kinetic(t + dt) - 8 * kinetic(t - dt) + kinetic(t - 2 * dt)) / (12 * dt)
     assert abs(power - rate) <= 1e-6 * max(1.0, abs(rate))
 
 
