@@ -121,6 +121,7 @@ BAD_FILES = [
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, rod: {length: 1, axis: w}}}]", "axis must be x, y or z"),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1/0}}]", "division by zero"),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, effort_limit: -5, link: {mass: 1}}]", "effort_limit must be > 0"),
+    ("parameters: {off: 1}\ngravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1}}]", "quote the name"),
     ("gravity: [0, 0, -9.81]\njoints: [{name: a, type: revolute, link: {mass: 1}}, {name: a, type: revolute, link: {mass: 1}}]", "duplicate joint names"),
 ]
 

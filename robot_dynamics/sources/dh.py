@@ -219,6 +219,8 @@ def parse_dh(data: Any, source: str) -> DHDescription:
         raise ModelError(f"convention must be 'standard' or 'modified', got {convention!r}", source=source)
     parameters = _mapping(top.get("parameters", {}) or {}, "parameters", source, None)
     for key in parameters:
+        if isinstance(key, bool):
+            raise ModelError(f"parameters: YAML reads on/off/yes/no as {key}: quote the name (\"off\": ...)", source=source)
         if not isinstance(key, str) or not key.isidentifier():
             raise ModelError(f"parameters: {key!r} is not a valid name (letters, digits, _)", source=source)
     gravity = _triple(_required(top, "gravity", "the file", source), "gravity", source)
