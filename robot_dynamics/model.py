@@ -120,13 +120,14 @@ class Friction:
     coulomb: Vector
     smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
 
+    active: bool = field(init=False)  # decided once: the 1 kHz path must not re-scan the coefficients
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "active", bool(np.any(self.viscous) or np.any(self.coulomb)))
+
     def torque(self, qd: Vector) -> Vector:
         """τ_f for one state (n,) or a batch (N, n)."""
         return self.viscous * qd + self.coulomb * np.tanh(qd / self.smoothing)
-
-    @property
-    def active(self) -> bool:
-        return bool(np.any(self.viscous) or np.any(self.coulomb))
 
 
 @dataclass(frozen=True)
@@ -141,26 +142,36 @@ class Wrench:
     force: Vector
     torque: Vector
     frame: WrenchFrame = "tip"
+    active: bool = field(init=False)
 
-    @property
-    def active(self) -> bool:
-        return bool(np.any(self.force) or np.any(self.torque))
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "active", bool(np.any(self.force) or np.any(self.torque)))
+
+    def on_base(self, tip_rotation: Matrix) -> Vector:
+        """w = (force, torque) in the base frame, given the tip's rotation R (one (3, 3) or a batch (N, 3, 3))."""
+        w = np.concatenate([self.force, self.torque])
+        if self.frame == "base":
+            return w
+        return np.concatenate([tip_rotation @ self.force, tip_rotation @ self.torque], axis=-1)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: a frozen dataclass's __init__ costs ~1 µs, a tenth of a 1 kHz sample's work
 class Terms:
-    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum."""
+    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum.
+
+    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w; leave `total` out and it is added up here.
+    """
 
     inertia: Vector  # D(q) q̈
     coriolis: Vector  # h(q, q̇)
     gravity: Vector  # C(q)
     friction: Vector  # τ_f(q̇)
     external: Vector  # +Jᵀ w
+    total: Vector = None  # type: ignore[assignment]
 
-    @property
-    def total(self) -> Vector:
-        """τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w."""
-        return self.inertia + self.coriolis + self.gravity + self.friction + self.external
+    def __post_init__(self) -> None:
+        if self.total is None:
+            self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external
 
 
 class RobotModel:
@@ -311,16 +322,27 @@ class RobotModel:
     # ------------------------------------------------------------------ the terms
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw, for one state (n,) or a batch (N, n)."""
-        q, qd, qdd = self._states(q, qd, qdd)
         if method == "fast":
-            inertia, coriolis, gravity = fast.lagrange_terms(self._chain, q, qd, qdd)
+            q, qd, qdd = self._states(q, qd, qdd, finite=False)
+            try:  # the compiled kernel checks finiteness itself, so the good path pays for it once
+                inertia, coriolis, gravity, total = fast.lagrange_terms_and_sum(self._chain, q, qd, qdd)
+            except StateError:
+                self._states(q, qd, qdd)  # names the offending array
+                raise
         elif method == "explicit":
+            q, qd, qdd = self._states(q, qd, qdd)
             inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
+            total = inertia + coriolis + gravity
         else:
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
-        friction = self._friction.torque(qd) if self._friction.active else np.zeros_like(q)
-        external = self.external_term(q) if self._wrench.active else np.zeros_like(q)
-        return Terms(inertia, coriolis, gravity, friction, external)
+        friction, external = np.zeros(q.shape), np.zeros(q.shape)
+        if self._friction.active:
+            friction = self._friction.torque(qd)
+            total = total + friction
+        if self._wrench.active:
+            external = self._external_term(q)
+            total = total + external
+        return Terms(inertia, coriolis, gravity, friction, external, total)
 
     def mass_matrix(self, q: ArrayLike, *, method: Method = "fast") -> Matrix:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
@@ -337,27 +359,26 @@ class RobotModel:
         return explicit.coefficients(self._chain, q)
 
     def tip_pose(self, q: ArrayLike) -> Matrix:
-        """The tip frame's pose in the base frame, (4, 4)."""
+        """The tip frame's pose in the base frame, (4, 4) — or (N, 4, 4) for a batch."""
         (q,) = self._states(q)
-        return explicit.link_poses(self._chain, q)[-1] @ self._chain.tip
+        return fast.tip_pose(self._chain, q)
 
     def tip_jacobian(self, q: ArrayLike) -> Matrix:
-        """The tip's geometric Jacobian in the base frame, (6, n): rows (linear velocity of the tip origin; ω)."""
+        """The tip's geometric Jacobian in the base frame, (6, n) or (N, 6, n): rows (velocity of the tip origin; ω)."""
         (q,) = self._states(q)
-        return explicit.tip_jacobian(self._chain, q)
+        return fast.tip_jacobian(self._chain, q)
 
     def external_term(self, q: ArrayLike) -> Vector:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n)."""
         (q,) = self._states(q)
-        w = self._wrench
-        if q.ndim == 2:
-            return np.array([self.external_term(row) for row in q]).reshape(q.shape)
-        J = self.tip_jacobian(q)
-        force, torque = w.force, w.torque
-        if w.frame == "tip":
-            R = self.tip_pose(q)[:3, :3]
-            force, torque = R @ force, R @ torque
-        return J.T @ np.concatenate([force, torque])
+        return self._external_term(q)
+
+    def _external_term(self, q: Vector) -> Vector:
+        """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
+        J = fast.tip_jacobian(self._chain, q)
+        R = fast.tip_pose(self._chain, q)[..., :3, :3] if self._wrench.frame == "tip" else None
+        w = self._wrench.on_base(R)
+        return np.einsum("...ij,...i->...j", J, w)
 
     # ------------------------------------------------------------------ internals
     def _build_chain(self) -> Chain:
@@ -376,23 +397,35 @@ class RobotModel:
             tip=self._tip.copy(),
         )
 
-    def _states(self, *arrays: ArrayLike) -> list[NDArray[np.float64]]:
-        """Check that q, q̇, q̈ share a shape (n,) or (N, n) and are finite; return them as float arrays."""
-        names = ("q", "qd", "qdd")
+    def _states(self, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[np.float64]]:
+        """Check that q, q̇, q̈ share a shape (n,) or (N, n) (and, if `finite`, hold no NaN/Inf); C-contiguous floats."""
+        if not finite and _ready(arrays, self.dof):
+            return list(arrays)  # type: ignore[arg-type]
         out = []
-        for name, a in zip(names, arrays):
+        for name, a in zip(("q", "qd", "qdd"), arrays):
             try:
-                x = np.asarray(a, dtype=float)
+                x = np.ascontiguousarray(a, dtype=np.float64)
             except (TypeError, ValueError) as exc:
                 raise StateError(f"{name} is not an array of numbers: {exc}") from None
             if x.ndim not in (1, 2) or x.shape[-1] != self.dof:
                 raise StateError(f"{name} must have shape ({self.dof},) or (N, {self.dof}), got {x.shape}")
             if out and x.shape != out[0].shape:
                 raise StateError(f"{name} has shape {x.shape} but q has {out[0].shape}")
-            if not np.all(np.isfinite(x)):
+            if finite and not np.isfinite(x).all():
                 raise StateError(f"{name} contains NaN or Inf")
-            out.append(np.ascontiguousarray(x))
+            out.append(x)
         return out
+
+
+def _ready(arrays: tuple[ArrayLike, ...], dof: int) -> bool:
+    """True when every array is already a C-contiguous float64 ndarray of one shape (n,) or (N, n): nothing to do."""
+    first = arrays[0]
+    if type(first) is not np.ndarray or first.ndim not in (1, 2) or first.shape[-1] != dof:
+        return False
+    return all(
+        type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == first.shape
+        for a in arrays
+    )
 
 
 def _scalar(value: object, name: str) -> float:

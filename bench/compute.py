@@ -1,0 +1,450 @@
+"""Benchmark of the compiled Lagrange–Euler kernel against Pinocchio (from Python), side by side in one run.
+
+    python bench/compute.py            # the full run (a few minutes)
+    python bench/compute.py --quick    # fewer repetitions and samples (well under a minute once compiled)
+
+P1  one sample, all terms and the total: our `RobotModel.inverse_dynamics` (the full public call) and the raw kernel
+    calls `fast.lagrange_terms` (three terms) and `fast.lagrange_terms_and_sum` (and the total), as ratios to
+    Pinocchio computing the same outputs (rnea for the total, computeGeneralizedGravity, nonLinearEffects;
+    inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda) ≤ 0.5.
+P2  batch throughput over N samples: our batch call against `pin.rnea` in a Python loop. Target ≥ 3.
+P3  growth of the single-sample time from 6 to 48 joints: the exponent of a log-log least-squares fit. Target ≤ 1.3.
+
+Robots: the lecture's two-link arm (config/two_link_arm.yaml), UR5 and Franka Panda (example-robot-data URDFs; the
+Panda to panda_hand with its fingers locked, in Pinocchio too), and random chains of 6, 12, 24 and 48 joints written
+as URDF text so that both libraries load the very same robot. Agreement with Pinocchio is printed first.
+
+Repetitions of the methods being compared are interleaved and medians are reported, because the machine is shared
+and noisy: times are medians over repetitions, ratios are medians of the per-repetition ratios. Pinocchio and
+example-robot-data are bench/test dependencies only; the package never imports them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numba  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+import robot_dynamics  # noqa: E402
+from robot_dynamics.dynamics import explicit, fast  # noqa: E402
+from robot_dynamics.model import Joint, RigidBody, RobotModel  # noqa: E402
+from robot_dynamics.spatial import REVOLUTE, trans  # noqa: E402
+
+SYNTHETIC_SIZES = (6, 12, 24, 48)
+TARGET_P1, TARGET_P2, TARGET_P3 = 0.5, 3.0, 1.3
+
+
+@dataclass
+class Robot:
+    """One robot as both libraries see it."""
+
+    name: str
+    model: RobotModel
+    pin_model: pin.Model
+    note: str = ""
+
+
+# ====================================================================== the robots
+def robot_data_dir() -> Path:
+    """example-robot-data's robots/ directory: the wheel installs it under the cmeel prefix, next to Pinocchio."""
+    prefix = Path(pin.__file__).resolve().parents[4]  # <prefix>/lib/pythonX.Y/site-packages/pinocchio/__init__.py
+    for root in (prefix, Path(sys.prefix)):
+        candidate = root / "share" / "example-robot-data" / "robots"
+        if candidate.is_dir():
+            return candidate
+    raise SystemExit("example-robot-data not found: pip install example-robot-data")
+
+
+def two_link_urdf(L1: float = 0.5, L2: float = 0.4, m1: float = 3.0, m2: float = 2.0, r: float = 0.03) -> str:
+    """The lecture's arm as a URDF: link frames at the proximal ends, so the centres of mass sit at +L/2."""
+
+    def link(name: str, L: float, m: float) -> str:
+        ixx, iyy = m * r * r / 2, m * (3 * r * r + L * L) / 12
+        return (
+            f'<link name="{name}"><inertial><origin xyz="{L / 2} 0 0"/><mass value="{m}"/>'
+            f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{iyy}"/></inertial></link>'
+        )
+
+    return (
+        '<robot name="two_link_arm"><link name="base"/>'
+        + link("link1", L1, m1)
+        + link("link2", L2, m2)
+        + '<link name="tip"/>'
+        + '<joint name="joint1" type="revolute"><parent link="base"/><child link="link1"/><axis xyz="0 0 1"/>'
+        '<limit effort="100" velocity="10" lower="-10" upper="10"/></joint>'
+        f'<joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/><origin xyz="{L1} 0 0"/>'
+        '<axis xyz="0 0 1"/><limit effort="100" velocity="10" lower="-10" upper="10"/></joint>'
+        f'<joint name="tool" type="fixed"><parent link="link2"/><child link="tip"/><origin xyz="{L2} 0 0"/></joint>'
+        "</robot>"
+    )
+
+
+def two_link_model() -> tuple[RobotModel, str]:
+    """The lecture's arm from config/two_link_arm.yaml, or built directly from its DH table if the loader fails."""
+    try:
+        return robot_dynamics.load_model(ROOT / "config" / "two_link_arm.yaml"), "config/two_link_arm.yaml"
+    except Exception as exc:  # the DH loader is being written in parallel; the bench must still run
+        L, m, r = (0.5, 0.4), (3.0, 2.0), 0.03
+        joints = [Joint(f"joint{i + 1}", REVOLUTE, np.array([0.0, 0.0, 1.0]), np.eye(4), trans(L[i])) for i in range(2)]
+        bodies = []
+        for Li, mi in zip(L, m):
+            ixx, iyy = mi * r * r / 2, mi * (3 * r * r + Li * Li) / 12
+            bodies.append(RigidBody(mi, np.array([-Li / 2, 0.0, 0.0]), np.diag([ixx, iyy, iyy])))
+        return RobotModel(joints, bodies, gravity=(0.0, -9.81, 0.0), source="two-link (DH, built)"), f"built ({exc!r})"
+
+
+def synthetic_urdf(n: int, seed: int) -> str:
+    """A random serial chain of n joints (about a third prismatic), rotated origins, rotated inertial frames."""
+    rng = np.random.default_rng(seed)
+    parts = ['<robot name="synthetic"><link name="base"/>']
+    for k in range(n):
+        m = rng.uniform(0.5, 3.0)
+        a, b, c = rng.uniform(0.05, 0.4, 3)  # a solid box's sides: physically valid by construction
+        ixx, iyy, izz = m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12
+        xyz = " ".join(f"{v:.17g}" for v in rng.uniform(-0.1, 0.1, 3))
+        rpy = " ".join(f"{v:.17g}" for v in rng.uniform(-np.pi, np.pi, 3))
+        parts.append(
+            f'<link name="l{k}"><inertial><origin xyz="{xyz}" rpy="{rpy}"/><mass value="{m:.17g}"/>'
+            f'<inertia ixx="{ixx:.17g}" ixy="0" ixz="0" iyy="{iyy:.17g}" iyz="0" izz="{izz:.17g}"/></inertial></link>'
+        )
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        kind = "prismatic" if rng.random() < 0.3 else "revolute"
+        parent = "base" if k == 0 else f"l{k - 1}"
+        oxyz = " ".join(f"{v:.17g}" for v in rng.uniform(-0.15, 0.15, 3))
+        orpy = " ".join(f"{v:.17g}" for v in rng.uniform(-np.pi, np.pi, 3))
+        parts.append(
+            f'<joint name="j{k}" type="{kind}"><parent link="{parent}"/><child link="l{k}"/>'
+            f'<origin xyz="{oxyz}" rpy="{orpy}"/><axis xyz="{" ".join(f"{v:.17g}" for v in axis)}"/>'
+            '<limit effort="100" velocity="10" lower="-10" upper="10"/></joint>'
+        )
+    parts.append("</robot>")
+    return "".join(parts)
+
+
+def pin_from_xml(xml: str) -> pin.Model:
+    return pin.buildModelFromXML(xml)
+
+
+def build_robots() -> list[Robot]:
+    robots = []
+    model, how = two_link_model()
+    pm = pin_from_xml(two_link_urdf())
+    pm.gravity.linear = np.array([0.0, -9.81, 0.0])
+    robots.append(Robot("two-link", model, pm, how))
+
+    data = robot_data_dir()
+    ur5 = data / "ur_description" / "urdf" / "ur5_robot.urdf"
+    ur5_model = robot_dynamics.load_model(ur5, tip_link="tool0")
+    robots.append(Robot("UR5", ur5_model, pin.buildModelFromUrdf(str(ur5)), ur5.name))
+
+    panda = data / "panda_description" / "urdf" / "panda.urdf"
+    full = pin.buildModelFromUrdf(str(panda))
+    fingers = [full.getJointId(name) for name in ("panda_finger_joint1", "panda_finger_joint2")]
+    locked = pin.buildReducedModel(full, fingers, pin.neutral(full))
+    panda_model = robot_dynamics.load_model(panda, tip_link="panda_hand")
+    robots.append(Robot("Panda", panda_model, locked, "panda.urdf, fingers locked at 0"))
+
+    for n in SYNTHETIC_SIZES:
+        xml = synthetic_urdf(n, seed=n)
+        robots.append(Robot(f"random-{n}", robot_dynamics.load_model(xml), pin_from_xml(xml), "synthetic URDF"))
+    for r in robots:
+        if r.model.dof != r.pin_model.nv:
+            raise SystemExit(f"{r.name}: {r.model.dof} joints here but {r.pin_model.nv} in Pinocchio")
+    return robots
+
+
+# ====================================================================== timing
+def interleaved(methods: dict[str, Callable[[], object]], reps: int, calls: int) -> dict[str, np.ndarray]:
+    """Seconds per call of each method, one value per repetition; a repetition runs every method in shuffled order."""
+    samples: dict[str, list[float]] = {name: [] for name in methods}
+    order = list(methods)
+    for _ in range(reps):
+        random.shuffle(order)
+        for name in order:
+            fn = methods[name]
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            samples[name].append((time.perf_counter() - t0) / calls)
+    return {name: np.array(v) for name, v in samples.items()}
+
+
+def ratio(a: np.ndarray, b: np.ndarray) -> float:
+    """Median over repetitions of a / b: each repetition's times were taken moments apart, so load cancels best."""
+    return float(np.median(a / b))
+
+
+def states(n: int, count: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.5, 1.5, (count, n)), rng.uniform(-2, 2, (count, n)), rng.uniform(-5, 5, (count, n))
+
+
+def pin_terms(pm: pin.Model, pd: pin.Data, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
+    """Pinocchio's inertia, Coriolis and gravity terms and total: rnea − nle, nle − g, g, rnea."""
+    tau = pin.rnea(pm, pd, q, qd, qdd)
+    nle = pin.nonLinearEffects(pm, pd, q, qd)
+    g = pin.computeGeneralizedGravity(pm, pd, q)
+    return tau - nle, nle - g, g.copy(), tau.copy()
+
+
+def agreement(robot: Robot) -> tuple[float, float]:
+    """Max relative difference (ours vs Pinocchio) over a few states: all terms and total; mass matrix vs crba."""
+    pm, pd = robot.pin_model, robot.pin_model.createData()
+    Q, Qd, Qdd = states(robot.model.dof, 5, seed=99)
+    worst_terms = worst_D = 0.0
+    for q, qd, qdd in zip(Q, Qd, Qdd):
+        t = robot.model.inverse_dynamics(q, qd, qdd)
+        for ours, ref in zip((t.inertia, t.coriolis, t.gravity, t.total), pin_terms(pm, pd, q, qd, qdd)):
+            worst_terms = max(worst_terms, float(np.max(np.abs(ours - ref)) / max(1.0, np.max(np.abs(ref)))))
+        D_ref = pin.crba(pm, pd, q)
+        D_ref = np.triu(D_ref) + np.triu(D_ref, 1).T
+        D = robot.model.mass_matrix(q)
+        worst_D = max(worst_D, float(np.max(np.abs(D - D_ref)) / max(1.0, np.max(np.abs(D_ref)))))
+    return worst_terms, worst_D
+
+
+def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
+    model, chain, pm = robot.model, robot.model.chain, robot.pin_model
+    pd = pm.createData()
+    q, qd, qdd = (x[0] for x in states(model.dof, 1, seed=1))
+
+    def ours_full():
+        return model.inverse_dynamics(q, qd, qdd).total
+
+    def ours_kernel():
+        return fast.lagrange_terms(chain, q, qd, qdd)
+
+    def ours_kernel_total():
+        return fast.lagrange_terms_and_sum(chain, q, qd, qdd)
+
+    def pinocchio():
+        return pin_terms(pm, pd, q, qd, qdd)
+
+    def pin_rnea():
+        return pin.rnea(pm, pd, q, qd, qdd)
+
+    methods = {"full": ours_full, "terms": ours_kernel, "terms+total": ours_kernel_total, "pin": pinocchio}
+    methods["pin_rnea"] = pin_rnea
+    for fn in methods.values():
+        fn()
+    return interleaved(methods, reps, calls)
+
+
+def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
+    model, chain, pm = robot.model, robot.model.chain, robot.pin_model
+    pd = pm.createData()
+    Q, Qd, Qdd = states(model.dof, samples, seed=2)
+    threads = numba.get_num_threads()
+
+    def pin_loop():
+        out = np.empty_like(Q)
+        for i in range(samples):
+            out[i] = pin.rnea(pm, pd, Q[i], Qd[i], Qdd[i])
+        return out
+
+    def ours_batch():
+        return fast.lagrange_terms_and_sum(chain, Q, Qd, Qdd)
+
+    def ours_batch_serial():
+        numba.set_num_threads(1)  # the batch call then takes its one-thread kernel
+        try:
+            return fast.lagrange_terms_and_sum(chain, Q, Qd, Qdd)
+        finally:
+            numba.set_num_threads(threads)
+
+    def ours_model_batch():
+        return model.inverse_dynamics(Q, Qd, Qdd).total
+
+    methods = {"pin_loop": pin_loop, "batch": ours_batch, "serial": ours_batch_serial, "model": ours_model_batch}
+    for fn in methods.values():
+        fn()
+    return {k: v / samples for k, v in interleaved(methods, reps, 1).items()}
+
+
+def explicit_time(robot: Robot, reps: int) -> float:
+    chain = robot.model.chain
+    q, qd, qdd = (x[0] for x in states(robot.model.dof, 1, seed=3))
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        explicit.lagrange_terms(chain, q, qd, qdd)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def exponent(sizes: list[int], times: list[float]) -> float:
+    """Slope of log t against log n, least squares."""
+    return float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
+
+
+# ====================================================================== report
+def machine() -> str:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return (
+        f"machine : {cpu}; {os.cpu_count()} logical cores ({usable} usable); load average {load}\n"
+        f"versions: Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__} "
+        f"({numba.get_num_threads()} threads, layer {_threading_layer()}), pinocchio {pin.__version__}, "
+        f"robot_dynamics {robot_dynamics.__version__}"
+    )
+
+
+def _threading_layer() -> str:
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet
+        return "not yet chosen"
+
+
+def table(header: list[str], rows: list[list[str]]) -> None:
+    """Print right-aligned columns (the first left-aligned), two spaces in."""
+    widths = [max(len(str(x)) for x in column) for column in zip(header, *rows)]
+    for row in [header, *rows]:
+        cells = [str(row[0]).ljust(widths[0])] + [str(x).rjust(w) for x, w in zip(row[1:], widths[1:])]
+        print("  " + "  ".join(cells))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions and samples")
+    quick = parser.parse_args().quick
+    reps, calls = (11, 200) if quick else (41, 300)
+    samples, batch_reps = (20_000, 3) if quick else (100_000, 9)
+    explicit_reps = {6: 3, 12: 3, 24: 1} if quick else {6: 7, 12: 5, 24: 3, 48: 1}
+
+    t_start = time.perf_counter()
+    robots = build_robots()
+    t0 = time.perf_counter()
+    for r in robots:  # compile (or load from numba's cache) every kernel before timing anything
+        n = r.model.dof
+        r.model.inverse_dynamics(*(x[0] for x in states(n, 1, 0)))
+        fast.lagrange_terms_and_sum(r.model.chain, *(x[0] for x in states(n, 1, 0)))
+        for batch in (2, 2 * fast._PARALLEL_MIN_SAMPLES):
+            fast.lagrange_terms(r.model.chain, *states(n, batch, 0))
+            fast.lagrange_terms_and_sum(r.model.chain, *states(n, batch, 0))
+        r.model.mass_matrix(np.zeros(n))
+    warm = time.perf_counter() - t0
+
+    print("robot_dynamics compute benchmark" + (" (--quick)" if quick else ""))
+    print(machine())
+    print(f"kernels ready in {warm:.2f} s (compiled, or loaded from numba's on-disk cache)")
+    print()
+    print("Agreement with Pinocchio: max |ours − pin| / max(1, max |pin|) over 5 random states")
+    rows = []
+    for r in robots:
+        terms, D = agreement(r)
+        rows.append([r.name, r.model.dof, f"{terms:.1e}", f"{D:.1e}", r.note])
+    table(["robot", "n", "terms+total", "D vs crba", "model"], rows)
+
+    print()
+    print(f"P1  one sample, µs per call: median of {reps} interleaved repetitions × {calls} calls")
+    print("    full   model.inverse_dynamics(q, qd, qdd).total: the public call (checks, friction, wrench, Terms)")
+    print("    terms  fast.lagrange_terms(chain, q, qd, qdd): the raw kernel call, the three terms")
+    print("    +total fast.lagrange_terms_and_sum: the raw kernel call, the three terms and their sum")
+    print("    pin    rnea + nonLinearEffects + computeGeneralizedGravity; inertia = rnea − nle, Coriolis = nle − g")
+    p1_results, rows = {}, []
+    for r in robots:
+        t = p1(r, reps, calls)
+        p1_results[r.name] = t
+        rows.append(
+            [r.name, r.model.dof]
+            + [f"{np.median(t[k]) * 1e6:.2f}" for k in ("full", "terms", "terms+total", "pin", "pin_rnea")]
+            + [f"{ratio(t[k], t['pin']):.2f}" for k in ("full", "terms", "terms+total")]
+        )
+    table(["robot", "n", "full", "terms", "+total", "pin", "pin rnea", "full/pin", "terms/pin", "+total/pin"], rows)
+    panda = p1_results["Panda"]
+    print(
+        f"  P1 Panda (target ≤ {TARGET_P1}): raw kernel call {ratio(panda['terms+total'], panda['pin']):.2f} with the "
+        f"total, {ratio(panda['terms'], panda['pin']):.2f} for the terms alone; "
+        f"full public call {ratio(panda['full'], panda['pin']):.2f}"
+    )
+
+    print()
+    print(f"P2  batch of {samples} samples, ns per sample: median of {batch_reps} interleaved repetitions")
+    threads = numba.get_num_threads()
+    print(f"    batch  fast.lagrange_terms_and_sum on (N, n) arrays, {threads} threads; serial: the same, 1 thread")
+    print("    model  model.inverse_dynamics(Q, Qd, Qdd).total;  pin loop: out[i] = pin.rnea(...) in a Python loop")
+    p2_results, rows = {}, []
+    for r in robots:
+        t = p2(r, samples, batch_reps)
+        p2_results[r.name] = t
+        rows.append(
+            [r.name, r.model.dof]
+            + [f"{np.median(t[k]) * 1e9:.0f}" for k in ("batch", "serial", "model", "pin_loop")]
+            + [f"{ratio(t['pin_loop'], t[k]):.2f}" for k in ("batch", "serial", "model")]
+        )
+    table(["robot", "n", "batch", "serial", "model", "pin loop", "pin/batch", "pin/serial", "pin/model"], rows)
+    speedup = {name: ratio(t["pin_loop"], t["batch"]) for name, t in p2_results.items()}
+    worst = min(speedup, key=speedup.__getitem__)
+    print(
+        f"  P2 (target ≥ {TARGET_P2}): Panda {speedup['Panda']:.2f}; "
+        f"smallest over the robots {speedup[worst]:.2f} ({worst})"
+    )
+
+    print()
+    print("P3  growth with n over the synthetic chains: exponent of a log-log least-squares fit of time against n")
+    sizes = list(SYNTHETIC_SIZES)
+    synth = {r.model.dof: r for r in robots if r.name.startswith("random-")}
+    keys = ("terms", "terms+total", "full", "pin")
+    column = {k: [float(np.median(p1_results[synth[n].name][k])) for n in sizes] for k in keys}
+    per_sample = []
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:  # the one-thread batch's time per sample: the kernel's own work, without the per-call overhead
+        for n in sizes:
+            Q = states(n, 2000, 4)
+            chain = synth[n].model.chain
+            times = interleaved({"batch": lambda: fast.lagrange_terms(chain, *Q)}, 5, 3)["batch"]
+            per_sample.append(float(np.median(times)) / 2000)
+    finally:
+        numba.set_num_threads(threads)
+    ex_sizes = [n for n in sizes if n in explicit_reps]
+    ex_times = {n: explicit_time(synth[n], explicit_reps[n]) for n in ex_sizes}
+    rows = [
+        [n] + [f"{column[k][i] * 1e6:.2f}" for k in ("terms", "terms+total", "full")]
+        + [f"{per_sample[i] * 1e6:.3f}", f"{column['pin'][i] * 1e6:.2f}",
+         f"{ex_times[n] * 1e3:.1f}" if n in ex_times else "—"]
+        for i, n in enumerate(sizes)
+    ]  # fmt: skip
+    table(["n", "terms µs", "+total µs", "full µs", "1-thread batch µs/sample", "pin µs", "explicit ms"], rows)
+    fits = {k: exponent(sizes, v) for k, v in column.items()}
+    print(
+        f"  exponent (target ≤ {TARGET_P3}): raw kernel call {fits['terms+total']:.2f} (terms alone "
+        f"{fits['terms']:.2f}); full call {fits['full']:.2f}; "
+        f"1-thread batch per sample {exponent(sizes, per_sample):.2f}; "
+        f"Pinocchio {fits['pin']:.2f}"
+    )
+    print(
+        f"  explicit form, for the record: exponent {exponent(ex_sizes, list(ex_times.values())):.2f} over n = "
+        f"{', '.join(map(str, ex_sizes))} with {', '.join(str(explicit_reps[n]) for n in ex_sizes)} repetition(s)"
+        + ("" if 48 in ex_sizes else "; n = 48 is left out in --quick")
+    )
+    print()
+    print(f"total bench time {time.perf_counter() - t_start:.0f} s; numba threading layer {_threading_layer()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,285 @@
+"""The compiled O(n) kernels (dynamics/fast.py) against the lecture's explicit O(n⁴) form, on random chains.
+
+Agreement is required to 1e-10 relative to max(1, max |reference|). Chains mix revolute and prismatic joints with
+random unit axes, rotated `before`/`after` frames and physically valid, rotated bodies; gravity points anywhere.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robot_dynamics.dynamics import explicit, fast
+from robot_dynamics.errors import ModelError, StateError
+from robot_dynamics.model import Joint, RigidBody, RobotModel
+from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rpy_matrix, transform, trans
+
+RTOL = 1e-10
+
+
+# ====================================================================== random chains (self-contained on purpose)
+def rotation(rng: np.random.Generator) -> np.ndarray:
+    return rpy_matrix(rng.uniform(-np.pi, np.pi, 3))
+
+
+def body(rng: np.random.Generator) -> RigidBody:
+    """A solid box of random sides, turned at random, centre of mass anywhere near the frame: valid by construction."""
+    m = rng.uniform(0.1, 4.0)
+    a, b, c = rng.uniform(0.02, 0.5, 3) ** 2
+    R = rotation(rng)
+    return RigidBody(m, rng.uniform(-0.3, 0.3, 3), R @ (m / 12 * np.diag([b + c, a + c, a + b])) @ R.T)
+
+
+def joint(rng: np.random.Generator, name: str, kind: int) -> Joint:
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    before = transform(rotation(rng), rng.uniform(-0.4, 0.4, 3))
+    after = transform(rotation(rng), rng.uniform(-0.2, 0.2, 3))
+    return Joint(name, kind, axis, before, after)
+
+
+def chain_model(seed: int, dof: int, kinds: str = "mixed") -> RobotModel:
+    """A random chain; kinds 'mixed' (about a third prismatic), 'revolute' or 'prismatic'."""
+    rng = np.random.default_rng(seed)
+    share = {"mixed": 0.35, "revolute": 0.0, "prismatic": 1.0}[kinds]
+    joints = [joint(rng, f"j{k}", PRISMATIC if rng.uniform() < share else REVOLUTE) for k in range(dof)]
+    bodies = [body(rng) for _ in range(dof)]
+    tip = transform(rotation(rng), rng.uniform(-0.2, 0.2, 3))
+    return RobotModel(joints, bodies, gravity=rng.normal(size=3) * 6.0, tip=tip)
+
+
+def state(seed: int, dof: int, batch: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(10_000 + seed)
+    shape = (dof,) if batch is None else (batch, dof)
+    return rng.uniform(-3, 3, shape), rng.uniform(-3, 3, shape), rng.uniform(-6, 6, shape)
+
+
+def assert_close(actual: np.ndarray, reference: np.ndarray, rtol: float = RTOL, what: str = "") -> None:
+    """max |actual − reference| ≤ rtol · max(1, max |reference|)."""
+    actual, reference = np.asarray(actual), np.asarray(reference)
+    assert actual.shape == reference.shape, f"{what}: shape {actual.shape} != {reference.shape}"
+    scale = max(1.0, float(np.max(np.abs(reference)))) if reference.size else 1.0
+    error = float(np.max(np.abs(actual - reference))) if reference.size else 0.0
+    assert error <= rtol * scale, f"{what}: max error {error:.3e} > {rtol:g} × {scale:.3e}"
+
+
+CASES = [(seed, dof, kinds) for dof in (1, 2, 12) for seed, kinds in ((1, "mixed"), (2, "revolute"), (3, "prismatic"))]
+CASES += [(4, 3, "mixed"), (5, 5, "mixed"), (6, 7, "mixed"), (7, 7, "revolute")]
+
+
+# ====================================================================== single states
+@pytest.mark.parametrize("seed, dof, kinds", CASES)
+def test_terms_match_explicit(seed, dof, kinds):
+    model = chain_model(seed, dof, kinds)
+    for s in range(3):
+        q, qd, qdd = state(100 * seed + s, dof)
+        reference = explicit.lagrange_terms(model.chain, q, qd, qdd)
+        ours = fast.lagrange_terms(model.chain, q, qd, qdd)
+        for name, a, b in zip(("inertia", "coriolis", "gravity"), ours, reference):
+            assert a.shape == (dof,) and a.dtype == np.float64
+            assert_close(a, b, what=f"{name}, {dof} joints ({kinds})")
+
+
+@pytest.mark.parametrize("seed, dof, kinds", CASES)
+def test_mass_matrix_matches_explicit(seed, dof, kinds):
+    model = chain_model(seed, dof, kinds)
+    q, _, _ = state(seed, dof)
+    assert_close(fast.mass_matrix(model.chain, q), explicit.mass_matrix(model.chain, q), what="D(q)")
+
+
+@pytest.mark.parametrize("seed, dof, kinds", CASES)
+def test_tip_jacobian_matches_explicit(seed, dof, kinds):
+    model = chain_model(seed, dof, kinds)
+    q, _, _ = state(seed, dof)
+    assert_close(fast.tip_jacobian(model.chain, q), explicit.tip_jacobian(model.chain, q), what="tip Jacobian")
+
+
+@pytest.mark.parametrize("seed, dof, kinds", CASES)
+def test_tip_pose_matches_explicit(seed, dof, kinds):
+    model = chain_model(seed, dof, kinds)
+    q, _, _ = state(seed, dof)
+    assert_close(fast.tip_pose(model.chain, q), explicit.link_poses(model.chain, q)[-1] @ model.chain.tip, what="tip")
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), dof=st.integers(1, 8))
+def test_terms_match_explicit_on_arbitrary_chains(seed, dof):
+    model = chain_model(seed, dof)
+    q, qd, qdd = state(seed, dof)
+    for a, b in zip(fast.lagrange_terms(model.chain, q, qd, qdd), explicit.lagrange_terms(model.chain, q, qd, qdd)):
+        assert_close(a, b)
+    assert_close(fast.mass_matrix(model.chain, q), explicit.mass_matrix(model.chain, q))
+
+
+def test_public_model_call_uses_the_fast_kernel_and_agrees():
+    model = chain_model(8, 6)
+    q, qd, qdd = state(8, 6)
+    fast_terms = model.inverse_dynamics(q, qd, qdd)
+    explicit_terms = model.inverse_dynamics(q, qd, qdd, method="explicit")
+    for name in ("inertia", "coriolis", "gravity", "total"):
+        assert_close(getattr(fast_terms, name), getattr(explicit_terms, name), what=name)
+    assert_close(model.mass_matrix(q), model.mass_matrix(q, method="explicit"))
+
+
+def test_sum_is_the_three_terms_added():
+    model = chain_model(9, 5)
+    q, qd, qdd = state(9, 5)
+    a, b, c, total = fast.lagrange_terms_and_sum(model.chain, q, qd, qdd)
+    np.testing.assert_array_equal(np.stack([a, b, c]), np.stack(fast.lagrange_terms(model.chain, q, qd, qdd)))
+    np.testing.assert_array_equal(total, a + b + c)
+    Q, Qd, Qdd = state(9, 5, batch=70)
+    a, b, c, total = fast.lagrange_terms_and_sum(model.chain, Q, Qd, Qdd)
+    np.testing.assert_array_equal(total, a + b + c)
+
+
+# ====================================================================== batches
+@pytest.mark.parametrize("dof", [1, 2, 7, 12])
+def test_batch_matches_explicit_row_by_row(dof):
+    model = chain_model(20 + dof, dof)
+    Q, Qd, Qdd = state(dof, dof, batch=4)
+    ours = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    reference = explicit.lagrange_terms(model.chain, Q, Qd, Qdd)
+    for a, b in zip(ours, reference):
+        assert a.shape == (4, dof)
+        assert_close(a, b)
+    assert_close(fast.mass_matrix(model.chain, Q), explicit.mass_matrix(model.chain, Q))
+
+
+@pytest.mark.parametrize("batch", [1, 5, 64, 257])  # below and above the size where the thread pool takes over
+@pytest.mark.parametrize("dof", [1, 2, 12])
+def test_batch_equals_single_samples(dof, batch):
+    model = chain_model(30 + dof, dof)
+    Q, Qd, Qdd = state(batch, dof, batch=batch)
+    inertia, coriolis, gravity = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    D = fast.mass_matrix(model.chain, Q)
+    J = fast.tip_jacobian(model.chain, Q)
+    T = fast.tip_pose(model.chain, Q)
+    assert inertia.shape == coriolis.shape == gravity.shape == (batch, dof)
+    assert D.shape == (batch, dof, dof) and J.shape == (batch, 6, dof)
+    for s in range(batch):
+        row = fast.lagrange_terms(model.chain, Q[s], Qd[s], Qdd[s])
+        for a, b in zip((inertia[s], coriolis[s], gravity[s]), row):
+            assert_close(a, b, rtol=1e-14)
+        assert_close(D[s], fast.mass_matrix(model.chain, Q[s]), rtol=1e-14)
+        assert_close(J[s], fast.tip_jacobian(model.chain, Q[s]), rtol=1e-14)
+        assert_close(T[s], fast.tip_pose(model.chain, Q[s]), rtol=1e-14)
+
+
+def test_parallel_batch_equals_serial_batch():
+    model = chain_model(40, 9)
+    Q, Qd, Qdd = state(40, 9, batch=500)
+    parallel = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # lagrange_terms then runs its one-thread kernel
+    try:
+        serial = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    finally:
+        numba.set_num_threads(threads)
+    for a, b in zip(parallel, serial):
+        assert_close(a, b, rtol=1e-14)
+
+
+def test_empty_batch():
+    model = chain_model(41, 3)
+    Q = np.zeros((0, 3))
+    for term in fast.lagrange_terms(model.chain, Q, Q, Q):
+        assert term.shape == (0, 3)
+    assert fast.mass_matrix(model.chain, Q).shape == (0, 3, 3)
+
+
+# ====================================================================== the physics, independently of explicit.py
+def test_pendulum_and_prismatic_lift_by_hand():
+    """One revolute link: C = m g l cos q, D = I_zz + m l²; one vertical slider: C = m g, D = m, h = 0."""
+    m, l, g = 2.0, 0.7, 9.81
+    izz = 0.05
+    pendulum = RobotModel(
+        [Joint("hinge", REVOLUTE, np.array([0.0, 0.0, 1.0]), np.eye(4), np.eye(4))],
+        [RigidBody(m, np.array([l, 0.0, 0.0]), np.diag([0.01, izz, izz]))],
+        gravity=(0.0, -g, 0.0),
+    )
+    q, qd, qdd = np.array([0.3]), np.array([1.7]), np.array([-2.0])
+    inertia, coriolis, gravity = fast.lagrange_terms(pendulum.chain, q, qd, qdd)
+    assert_close(gravity, [m * g * l * np.cos(0.3)], rtol=1e-14)
+    assert_close(inertia, [(izz + m * l * l) * -2.0], rtol=1e-14)
+    assert_close(coriolis, [0.0], rtol=1e-14)
+
+    slider = RobotModel(
+        [Joint("lift", PRISMATIC, np.array([0.0, 0.0, 1.0]), trans(0.1, 0.2, 0.3), np.eye(4))],
+        [RigidBody(m, np.array([0.1, -0.2, 0.05]), np.diag([0.02, 0.03, 0.04]))],
+        gravity=(0.0, 0.0, -g),
+    )
+    inertia, coriolis, gravity = fast.lagrange_terms(slider.chain, q, qd, qdd)
+    assert_close(gravity, [m * g], rtol=1e-14)
+    assert_close(inertia, [m * -2.0], rtol=1e-14)
+    assert_close(coriolis, [0.0], rtol=1e-14)
+
+
+@pytest.mark.parametrize("dof", [2, 7, 12])
+def test_mass_matrix_is_symmetric_positive_definite_and_gives_the_inertia_term(dof):
+    model = chain_model(50 + dof, dof)
+    q, qd, qdd = state(50, dof)
+    D = fast.mass_matrix(model.chain, q)
+    np.testing.assert_array_equal(D, D.T)
+    assert np.linalg.eigvalsh(D)[0] > 0.0
+    inertia, _, _ = fast.lagrange_terms(model.chain, q, qd, qdd)
+    assert_close(inertia, D @ qdd, rtol=1e-12)
+
+
+# ====================================================================== the per-chain cache
+def test_cache_follows_gravity_and_payload_changes():
+    model = chain_model(60, 5)
+    q, qd, qdd = state(60, 5)
+    before = fast.lagrange_terms(model.chain, q, qd, qdd)
+    model.set_gravity((1.0, 2.0, -3.0))
+    model.set_payload(1.5, (0.05, 0.0, 0.1), (0.01, 0.0, 0.0, 0.02, 0.0, 0.03))
+    after = fast.lagrange_terms(model.chain, q, qd, qdd)
+    reference = explicit.lagrange_terms(model.chain, q, qd, qdd)
+    for a, b, old in zip(after, reference, before):
+        assert_close(a, b)
+        assert not np.allclose(a, old)  # the change is visible: nothing stale was reused
+    assert fast.derived(model.chain) is fast.derived(model.chain)
+
+
+def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds():
+    model = chain_model(70, 4)
+    q = np.zeros(4)
+    bad = [
+        (fast.lagrange_terms, (np.zeros(3), np.zeros(3), np.zeros(3))),
+        (fast.lagrange_terms, (q, np.zeros(5), q)),
+        (fast.lagrange_terms, (np.zeros((2, 4)), np.zeros((3, 4)), np.zeros((2, 4)))),
+        (fast.lagrange_terms, (q, np.array([0.0, np.nan, 0.0, 0.0]), q)),
+        (fast.lagrange_terms_and_sum, (np.full((70, 4), np.inf), np.zeros((70, 4)), np.zeros((70, 4)))),
+        (fast.mass_matrix, (np.zeros(5),)),
+        (fast.mass_matrix, (np.array([[0.0, 0.0, np.nan, 0.0]]),)),
+        (fast.tip_jacobian, (np.zeros((2, 3)),)),
+        (fast.tip_jacobian, (np.full(4, np.nan),)),
+        (fast.tip_pose, (np.zeros(3),)),
+    ]
+    for function, args in bad:
+        with pytest.raises(StateError):
+            function(model.chain, *args)
+
+
+def test_a_non_unit_axis_is_refused():
+    model = RobotModel(
+        [Joint("j", REVOLUTE, np.array([0.0, 0.0, 2.0]), np.eye(4), np.eye(4))],
+        [RigidBody(1.0, np.zeros(3), np.eye(3) * 0.01)],
+    )
+    with pytest.raises(ModelError, match="unit"):
+        fast.lagrange_terms(model.chain, np.zeros(1), np.zeros(1), np.zeros(1))
+
+
+def test_import_compiles_nothing_and_needs_no_pinocchio():
+    code = (
+        "import sys, robot_dynamics.dynamics.fast as f; "
+        "assert not f._terms_single.signatures and not f._terms_batch_parallel.signatures; "
+        "assert 'pinocchio' not in sys.modules; print('ok')"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
