@@ -1,9 +1,29 @@
-"""`robot-dynamics demo`: the two-link arm (or any model) along the built-in trajectory — torques, terms, a PNG."""
+"""`robot-dynamics demo`: the node on the two-link arm, fed a built-in trajectory over DDS; live terms, then a PNG.
+
+What it does, in the order a newcomer sees it:
+1. starts `inverse_dynamics_node --ros-args --params-file config/two_link_arm_node.yaml` as its own process, in
+   the namespace /robot_dynamics_demo, with DDS discovery kept on this machine;
+2. publishes the built-in smooth trajectory (robot_dynamics.trajectory.SineTrajectory, exact q̇ and q̈) as
+   sensor_msgs/JointState with effort = q̈ — the node's `acceleration_source: message` convention;
+3. receives effort_commands, ~/torques and the term topics, and shows them live in the terminal;
+4. writes the PNG plot of the terms (plots.plot_terms), checks the node's τ against the core computed in this
+   process, prints the node's last diagnostics, and stops the node with SIGINT (as Ctrl-C or `ros2 launch` would).
+
+The demo's topics live under /robot_dynamics_demo, so even on a robot's ROS_DOMAIN_ID it never publishes to a real
+/joint_states or controller. `--offline` keeps the old ROS-free path: the same terms computed in-process.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -12,35 +32,309 @@ from robot_dynamics.plots import plot_terms
 from robot_dynamics.sources import default_model_path, load_model
 from robot_dynamics.trajectory import SineTrajectory
 
+NAMESPACE = "/robot_dynamics_demo"
+NODE = f"{NAMESPACE}/inverse_dynamics"
+DEFAULT_PARAMS = Path(__file__).resolve().parent / "config" / "two_link_arm_node.yaml"
+CONNECT_TIMEOUT = 30.0  # s: node start + DDS discovery, on a loaded machine
+DRAIN_TIMEOUT = 2.0  # s: waiting for the last outputs after the last input
+NS = 1_000_000_000
+TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `demo` subcommand."""
-    p = subparsers.add_parser("demo", help="compute torques and terms along a built-in trajectory and plot them")
-    p.add_argument("--model", default=str(default_model_path()), help="URDF or DH file (default: the lecture's two-link arm)")
+    p = subparsers.add_parser(
+        "demo",
+        help="run the node on the two-link arm with a built-in trajectory over DDS: live terms, then a PNG",
+        description="Start inverse_dynamics_node, feed it the built-in trajectory as JointState (effort = q̈) over "
+        "DDS, show τ and its terms live, write the plot. --offline computes the same without ROS.",
+    )
+    p.add_argument("--model", default=None, help="URDF or DH file instead of the two-link arm (passed as model_file)")
+    p.add_argument("--base-link", default=None, help="URDF chain start (with --model)")
+    p.add_argument("--tip-link", default=None, help="URDF chain end (with --model)")
     p.add_argument("--duration", type=float, default=4.0, help="seconds of trajectory (default 4)")
-    p.add_argument("--rate", type=float, default=100.0, help="samples per second (default 100)")
+    p.add_argument("--rate", type=float, default=100.0, help="JointState messages per second (default 100)")
     p.add_argument("--plot", default="two_link_terms.png", help="PNG file to write (default two_link_terms.png)")
-    p.set_defaults(run=run_offline)
+    p.add_argument("--offline", action="store_true", help="no ROS: compute the terms in this process (the core only)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)")
+    p.set_defaults(run=run)
 
 
+def run(args: argparse.Namespace) -> int:
+    return run_offline(args) if args.offline else run_live(args)
+
+
+# ---------------------------------------------------------------------------------------------- offline (no ROS)
 def print_table(model: RobotModel, t: np.ndarray, q: np.ndarray, terms: Terms, every: int) -> None:
     """A fixed-width table: per sample and joint, q and τ with its inertia, Coriolis and gravity terms."""
-    print(f"{'t (s)':>6} {'joint':>8} {'q':>8} {'τ':>10} {'inertia':>10} {'coriolis':>10} {'gravity':>10}")
+    print(_header())
     for i in range(0, len(t), every):
         for k, name in enumerate(model.joint_names):
-            print(
-                f"{t[i]:6.2f} {name:>8} {q[i, k]:8.3f} {terms.total[i, k]:10.4f} {terms.inertia[i, k]:10.4f} "
-                f"{terms.coriolis[i, k]:10.4f} {terms.gravity[i, k]:10.4f}"
-            )
+            print(_row(t[i], name, q[i, k], terms.total[i, k], terms.inertia[i, k], terms.coriolis[i, k], terms.gravity[i, k]))
 
 
 def run_offline(args: argparse.Namespace) -> int:
     """Compute the batch of terms in-process (no ROS) and write the plot."""
-    model = load_model(args.model)
+    model = _offline_model(args)
     samples = SineTrajectory.default(model.dof).sample(args.duration, args.rate)
     terms = model.inverse_dynamics(samples.q, samples.qd, samples.qdd)
     print(model.describe())
     print_table(model, samples.t, samples.q, terms, every=max(1, int(args.rate / 2)))
     out = plot_terms(args.plot, samples.t, terms, model.joint_names, q=samples.q, title=model.describe())
     print(f"wrote {Path(out).resolve()}")
+    return 0
+
+
+def _offline_model(args: argparse.Namespace) -> RobotModel:
+    if args.model is None:
+        return load_model(default_model_path())
+    is_urdf = Path(args.model).suffix.lower() not in (".yaml", ".yml")
+    return load_model(args.model, base_link=args.base_link if is_urdf else None, tip_link=args.tip_link if is_urdf else None)
+
+
+def _header() -> str:
+    return f"{'t (s)':>6} {'joint':>8} {'q':>8} {'τ':>10} {'inertia':>10} {'coriolis':>10} {'gravity':>10}"
+
+
+def _row(t: float, name: str, q: float, tau: float, inertia: float, coriolis: float, gravity: float) -> str:
+    return f"{t:6.2f} {name:>8} {q:8.3f} {tau:10.4f} {inertia:10.4f} {coriolis:10.4f} {gravity:10.4f}"
+
+
+# ---------------------------------------------------------------------------------------------- live (over DDS)
+@dataclass
+class Received:
+    """What came back from the node, by input stamp (effort_commands has no stamp: kept in arrival order)."""
+
+    torques: dict[int, Any] = field(default_factory=dict)
+    terms: dict[str, dict[int, Any]] = field(default_factory=lambda: {name: {} for name in TERMS})
+    effort_commands: list[list[float]] = field(default_factory=list)
+    diagnostics: Any | None = None
+
+    def complete(self, stamp: int) -> bool:
+        return stamp in self.torques and all(stamp in self.terms[name] for name in ("inertia", "coriolis", "gravity"))
+
+
+class LiveTable:
+    """The latest sample's τ and terms per joint, redrawn in place on a terminal, printed once a second otherwise."""
+
+    def __init__(self, joints: list[str], out: TextIO = sys.stdout) -> None:
+        self.joints = joints
+        self.out = out
+        self.tty = out.isatty()
+        self.period = 0.1 if self.tty else 1.0
+        self._next = 0.0
+        self._drawn = 0
+
+    def maybe_show(self, now: float, t: float, q: np.ndarray, torques: Any, terms: dict[str, Any], done: int, sent: int) -> None:
+        if now < self._next:
+            return
+        self._next = now + self.period
+        lines = [f"t = {t:5.2f} s   outputs received for {done}/{sent} inputs", _header()]
+        for k, name in enumerate(self.joints):
+            lines.append(_row(t, name, q[k], torques.effort[k], terms["inertia"].effort[k], terms["coriolis"].effort[k], terms["gravity"].effort[k]))
+        if self.tty and self._drawn:
+            self.out.write(f"\x1b[{self._drawn}F")  # back to the first line of the previous block, redraw over it
+        self.out.write("".join(f"{line}\x1b[K\n" if self.tty else f"{line}\n" for line in lines))
+        self.out.flush()
+        self._drawn = len(lines)
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """Start the node, feed it the trajectory over DDS, show and plot what it publishes, stop it."""
+    from robot_dynamics.ros.processes import DomainLease, node_process, ros_environment
+
+    lease = DomainLease()
+    domain = args.domain_id
+    if domain is None and os.environ.get("ROS_DOMAIN_ID"):
+        domain = int(os.environ["ROS_DOMAIN_ID"])
+    if domain is None:
+        domain = lease.acquire()
+    log_dir = Path(os.environ.get("ROS_LOG_DIR") or tempfile.mkdtemp(prefix="robot_dynamics_demo_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(domain, log_dir)
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "ROS_HOME", "AMENT_PREFIX_PATH")}
+    os.environ.update({k: env[k] for k in saved})  # this process's rclpy sees the node's domain and discovery range
+
+    ros_args = ["--params-file", str(DEFAULT_PARAMS), "-r", f"__ns:={NAMESPACE}"]
+    if args.model is not None:
+        ros_args += ["-p", f"model_file:={Path(args.model).resolve()}"]
+        ros_args += ["-p", f"base_link:={args.base_link}"] if args.base_link else []
+        ros_args += ["-p", f"tip_link:={args.tip_link}"] if args.tip_link else []
+    model = _offline_model(args)  # the same model in this process: to check the node's numbers against
+    node = node_process(ros_args, env, log_dir / "demo_inverse_dynamics_node.log")
+    print(f"robot-dynamics demo: {model.describe()}")
+    print(f"  starting {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(node.args))}")
+    print(f"  ROS_DOMAIN_ID={domain}, discovery on this machine only; topics under {NAMESPACE}/")
+    client = None
+    try:
+        node.start()
+        client = DemoClient(model.joint_names)
+        return client.run(node, model, args)
+    finally:
+        if client is not None:
+            client.close()
+        code = node.stop()
+        if code not in (0, None):
+            print(f"  the node exited with {code}; its log: {node.log_path}", file=sys.stderr)
+        lease.release()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class DemoClient:
+    """The demo's own rclpy node (in its own context): publishes the trajectory, collects the node's outputs."""
+
+    def __init__(self, joints: list[str]) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        self.joints = joints
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays Python's
+        self.node = rclpy.create_node("demo_client", namespace=NAMESPACE, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received = Received()
+        r = self.received
+        reliable = 100  # depth; reliable and volatile, like the node's defaults
+        self.publisher = self.node.create_publisher(JointState, f"{NAMESPACE}/joint_states", reliable)
+        self.subscriptions = {
+            "effort_commands": self.node.create_subscription(Float64MultiArray, f"{NAMESPACE}/effort_commands", lambda m: r.effort_commands.append(list(m.data)), reliable),
+            "torques": self.node.create_subscription(JointState, f"{NODE}/torques", lambda m: r.torques.__setitem__(_stamp(m), m), reliable),
+        }
+        for name in TERMS:
+            self.subscriptions[name] = self.node.create_subscription(JointState, f"{NODE}/{name}", _store(r.terms[name]), reliable)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        if msg.status and msg.status[0].name == f"{NODE}: inverse dynamics":
+            self.received.diagnostics = msg
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, node: Any, what: str) -> None:
+        end = time.monotonic() + timeout
+        while not done():
+            if not node.running():
+                raise RuntimeError(f"the node exited while {what}:\n{node.output()[-2000:]}")
+            if time.monotonic() > end:
+                raise RuntimeError(f"no answer from the node after {timeout:g} s while {what}; its log: {node.log_path}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def connect(self, node: Any, first: Any) -> None:
+        """Wait for both directions of DDS matching, then for the node to answer one real message."""
+        self.spin_until(
+            lambda: self.publisher.get_subscription_count() > 0
+            and all(self.subscriptions[k].get_publisher_count() > 0 for k in ("effort_commands", "torques", "inertia", "coriolis", "gravity")),
+            CONNECT_TIMEOUT, node, "waiting for the node's topics",
+        )
+        # A message sent in the instant between the two sides' matching is lost (ROS 2 volatile semantics): retry.
+        stamp = _stamp(first)
+        end = time.monotonic() + CONNECT_TIMEOUT
+        while not self.received.complete(stamp):
+            self.publisher.publish(first)
+            try:
+                self.spin_until(lambda: self.received.complete(stamp), 0.5, node, "waiting for the first output")
+            except RuntimeError:
+                if not node.running() or time.monotonic() > end:
+                    raise
+
+    def run(self, node: Any, model: RobotModel, args: argparse.Namespace) -> int:
+        from robot_dynamics.ros.conversions import joint_state_from_arrays
+
+        trajectory = SineTrajectory.default(model.dof)
+        samples = trajectory.sample(args.duration, args.rate)
+        first = joint_state_from_arrays(self.joints, *trajectory.at(0.0), stamp_ns=time.time_ns())
+        self.connect(node, first)
+        print(f"  node answering {time.monotonic() - node.started_at:.1f} s after its start; publishing {args.duration:g} s "
+              f"of the built-in trajectory at {args.rate:g} Hz to {NAMESPACE}/joint_states (effort = q̈)\n")
+        table = LiveTable(self.joints)
+        stamps: list[int] = []
+        start = time.monotonic()
+        start_ns = time.time_ns()
+        for k, t in enumerate(samples.t):
+            deadline = start + float(t)
+            while (now := time.monotonic()) < deadline:
+                self.executor.spin_once(timeout_sec=min(0.005, deadline - now))
+            stamp = start_ns + int(round(float(t) * NS))  # exactly the trajectory's time, so the plot's t is exact
+            self.publisher.publish(joint_state_from_arrays(self.joints, samples.q[k], samples.qd[k], samples.qdd[k], stamp_ns=stamp))
+            stamps.append(stamp)
+            self._show(table, stamps, samples, start_ns)
+        try:
+            self.spin_until(lambda: all(self.received.complete(s) for s in stamps), DRAIN_TIMEOUT, node, "waiting for the last outputs")
+        except RuntimeError:
+            pass  # report what arrived; the count below says what did not
+        self._show(table, stamps, samples, start_ns, force=True)
+        try:  # the node's next 1 Hz diagnostics, with every input counted
+            self.spin_until(lambda: _diag_received(self.received.diagnostics) >= len(stamps), 3.0, node, "waiting for diagnostics")
+        except RuntimeError:
+            pass  # reported without them
+        return self._report(model, samples, stamps, start_ns, args)
+
+    def _show(self, table: LiveTable, stamps: list[int], samples: Any, start_ns: int, force: bool = False) -> None:
+        r = self.received
+        done = [s for s in stamps if r.complete(s)]
+        if not done:
+            return
+        last = done[-1]
+        k = stamps.index(last)
+        if force:
+            table._next = 0.0
+        table.maybe_show(time.monotonic(), (last - start_ns) / NS, samples.q[k], r.torques[last], {n: r.terms[n][last] for n in ("inertia", "coriolis", "gravity")}, len(done), len(stamps))
+
+    def _report(self, model: RobotModel, samples: Any, stamps: list[int], start_ns: int, args: argparse.Namespace) -> int:
+        r = self.received
+        ks = [k for k, s in enumerate(stamps) if r.complete(s)]
+        print()
+        if not ks:
+            print("robot-dynamics demo: error: no outputs came back from the node", file=sys.stderr)
+            return 1
+        t = np.array([(stamps[k] - start_ns) / NS for k in ks])
+        n = len(ks)
+
+        def term(name: str) -> np.ndarray:
+            values = r.terms[name]
+            return np.array([values[stamps[k]].effort if stamps[k] in values else np.zeros(model.dof) for k in ks]).reshape(n, model.dof)
+
+        terms = Terms(term("inertia"), term("coriolis"), term("gravity"), term("friction"), term("external"))
+        tau_node = np.array([r.torques[stamps[k]].effort for k in ks])
+        core = model.inverse_dynamics(samples.q[ks], samples.qd[ks], samples.qdd[ks])
+        error = float(np.max(np.abs(tau_node - np.clip(core.total, -model.effort_limits, model.effort_limits))))
+        print(f"  {n} of {len(stamps)} inputs answered; max |τ(node) − τ(core, this process)| = {error:.1e} N·m")
+        diag = r.diagnostics
+        if diag is not None:
+            d = {kv.key: kv.value for kv in diag.status[0].values}
+            print(f"  node diagnostics: {diag.status[0].message}; compute time p50 {d.get('compute time p50 (us)')} µs, "
+                  f"p99 {d.get('compute time p99 (us)')} µs; rejected {d.get('rejected')}; effort-limit clamps {d.get('effort-limit clamps')}")
+        out = plot_terms(args.plot, t, terms, model.joint_names, q=samples.q[ks], title=f"{model.describe()} — from the node over DDS")
+        print(f"  wrote {Path(out).resolve()}")
+        return 0 if n == len(stamps) and error < 1e-9 else 1
+
+
+def _stamp(msg: Any) -> int:
+    return msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+
+
+def _store(box: dict[int, Any]) -> Callable[[Any], None]:
+    return lambda m: box.__setitem__(_stamp(m), m)
+
+
+def _diag_received(msg: Any | None) -> int:
+    if msg is None:
+        return -1
+    for kv in msg.status[0].values:
+        if kv.key == "messages received":
+            return int(kv.value)
     return 0

@@ -107,6 +107,13 @@ class Joint:
     after: Matrix
     effort_limit: float | None = None
 
+    def __post_init__(self) -> None:
+        axis = np.array(self.axis, dtype=float).reshape(3)
+        norm = float(np.linalg.norm(axis))
+        if not norm > 1e-12:
+            raise ModelError(f"joint '{self.name}': axis {axis.tolist()} has no direction")
+        object.__setattr__(self, "axis", axis / norm)  # the generators assume a unit axis
+
     @property
     def kind_name(self) -> str:
         return "revolute" if self.kind == REVOLUTE else "prismatic"

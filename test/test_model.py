@@ -157,3 +157,12 @@ def test_describe_is_one_line_naming_the_model(arm):
     arm.set_payload(0.5)
     text = arm.describe()
     assert "\n" not in text and "2-DoF RR" in text and "payload 0.5 kg" in text and "two_link_arm.yaml" in text
+
+
+def test_a_joint_axis_is_normalised_and_a_zero_axis_refused():
+    from robot_dynamics import Joint
+
+    joint = Joint("j", 0, [0.0, 0.0, 2.0], np.eye(4), np.eye(4))
+    assert joint.axis == pytest.approx([0.0, 0.0, 1.0])
+    with pytest.raises(ModelError, match="joint 'j': axis .* has no direction"):
+        Joint("j", 0, [0.0, 0.0, 0.0], np.eye(4), np.eye(4))
