@@ -108,7 +108,8 @@ class Received:
     torques: dict[int, Any] = field(default_factory=dict)
     terms: dict[str, dict[int, Any]] = field(default_factory=lambda: {name: {} for name in TERMS})
     effort_commands: list[list[float]] = field(default_factory=list)
-    diagnostics: Any | None = None
+    diagnostics: Any | None = None  # the node's latest /diagnostics
+    busy_diagnostics: Any | None = None  # its latest with inputs in the period
 
     def complete(self, stamp: int) -> bool:
         return stamp in self.torques and all(stamp in self.terms[name] for name in ("inertia", "coriolis", "gravity"))
@@ -125,9 +126,10 @@ class LiveTable:
         self._next = 0.0
         self._drawn = 0
 
-    def maybe_show(self, now: float, t: float, q: np.ndarray, torques: Any, terms: dict[str, Any], done: int, sent: int) -> None:
-        if now < self._next:
-            return
+    def due(self, now: float) -> bool:
+        return now >= self._next
+
+    def show(self, now: float, t: float, q: np.ndarray, torques: Any, terms: dict[str, Any], done: int, sent: int) -> None:
         self._next = now + self.period
         lines = [f"t = {t:5.2f} s   outputs received for {done}/{sent} inputs", _header()]
         for k, name in enumerate(self.joints):
@@ -141,7 +143,7 @@ class LiveTable:
 
 def run_live(args: argparse.Namespace) -> int:
     """Start the node, feed it the trajectory over DDS, show and plot what it publishes, stop it."""
-    from robot_dynamics.ros.processes import DomainLease, node_process, ros_environment
+    from robot_dynamics.ros.processes import ENVIRONMENT_KEYS, DomainLease, node_process, ros_environment
 
     lease = DomainLease()
     domain = args.domain_id
@@ -151,9 +153,9 @@ def run_live(args: argparse.Namespace) -> int:
         domain = lease.acquire()
     log_dir = Path(os.environ.get("ROS_LOG_DIR") or tempfile.mkdtemp(prefix="robot_dynamics_demo_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_environment(domain, log_dir)
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "ROS_HOME", "AMENT_PREFIX_PATH")}
-    os.environ.update({k: env[k] for k in saved})  # this process's rclpy sees the node's domain and discovery range
+    env = ros_environment(domain, log_dir, fast_discovery=True)  # the node is found in ~0.2 s instead of up to 3 s
+    saved = {k: os.environ.get(k) for k in ENVIRONMENT_KEYS}
+    os.environ.update({k: env[k] for k in ENVIRONMENT_KEYS if k in env})  # this process's rclpy: the same domain etc.
 
     ros_args = ["--params-file", str(DEFAULT_PARAMS), "-r", f"__ns:={NAMESPACE}"]
     if args.model is not None:
@@ -190,7 +192,8 @@ class DemoClient:
     def __init__(self, joints: list[str]) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
+
+        from robot_dynamics.ros.node import make_executor
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
@@ -199,7 +202,8 @@ class DemoClient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays Python's
         self.node = rclpy.create_node("demo_client", namespace=NAMESPACE, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # The node's own executor choice (EventsExecutor, spin_once only): five outputs per input are many callbacks.
+        self.executor = make_executor("events", self.context)
         self.executor.add_node(self.node)
         self.received = Received()
         r = self.received
@@ -216,6 +220,9 @@ class DemoClient:
     def _on_diagnostics(self, msg: Any) -> None:
         if msg.status and msg.status[0].name == f"{NODE}: inverse dynamics":
             self.received.diagnostics = msg
+            values = {kv.key: kv.value for kv in msg.status[0].values}
+            if values.get("compute time p50 (us)", "n/a") != "n/a":
+                self.received.busy_diagnostics = msg  # the last period with inputs: its timings are the ones to show
 
     def close(self) -> None:
         import rclpy
@@ -284,15 +291,18 @@ class DemoClient:
         return self._report(model, samples, stamps, start_ns, args)
 
     def _show(self, table: LiveTable, stamps: list[int], samples: Any, start_ns: int, force: bool = False) -> None:
-        r = self.received
-        done = [s for s in stamps if r.complete(s)]
-        if not done:
+        """Redraw the table with the newest input whose outputs are all in (only when it is due: cheap otherwise)."""
+        now = time.monotonic()
+        if not (force or table.due(now)):
             return
-        last = done[-1]
-        k = stamps.index(last)
-        if force:
-            table._next = 0.0
-        table.maybe_show(time.monotonic(), (last - start_ns) / NS, samples.q[k], r.torques[last], {n: r.terms[n][last] for n in ("inertia", "coriolis", "gravity")}, len(done), len(stamps))
+        r = self.received
+        k = next((k for k in range(len(stamps) - 1, -1, -1) if r.complete(stamps[k])), None)
+        if k is None:
+            return
+        last = stamps[k]
+        done = sum(1 for s in stamps if r.complete(s))
+        terms = {n: r.terms[n][last] for n in ("inertia", "coriolis", "gravity")}
+        table.show(now, (last - start_ns) / NS, samples.q[k], r.torques[last], terms, done, len(stamps))
 
     def _report(self, model: RobotModel, samples: Any, stamps: list[int], start_ns: int, args: argparse.Namespace) -> int:
         r = self.received
@@ -313,12 +323,15 @@ class DemoClient:
         core = model.inverse_dynamics(samples.q[ks], samples.qd[ks], samples.qdd[ks])
         error = float(np.max(np.abs(tau_node - np.clip(core.total, -model.effort_limits, model.effort_limits))))
         print(f"  {n} of {len(stamps)} inputs answered; max |τ(node) − τ(core, this process)| = {error:.1e} N·m")
-        diag = r.diagnostics
-        if diag is not None:
-            d = {kv.key: kv.value for kv in diag.status[0].values}
-            print(f"  node diagnostics: {diag.status[0].message}; compute time p50 {d.get('compute time p50 (us)')} µs, "
-                  f"p99 {d.get('compute time p99 (us)')} µs; rejected {d.get('rejected')}; effort-limit clamps {d.get('effort-limit clamps')}")
-        out = plot_terms(args.plot, t, terms, model.joint_names, q=samples.q[ks], title=f"{model.describe()} — from the node over DDS")
+        last, busy = r.diagnostics, r.busy_diagnostics or r.diagnostics
+        if last is not None and busy is not None:
+            d = {kv.key: kv.value for kv in busy.status[0].values}
+            totals = {kv.key: kv.value for kv in last.status[0].values}
+            print(f"  node diagnostics: input {d.get('input rate (Hz)')} Hz; input → effort_commands published p50 "
+                  f"{d.get('compute time p50 (us)')} µs, p99 {d.get('compute time p99 (us)')} µs; received "
+                  f"{totals.get('messages received')}, rejected {totals.get('rejected')}, effort-limit clamps {totals.get('effort-limit clamps')}")
+        short = model.describe().replace(model.source, Path(model.source).name)
+        out = plot_terms(args.plot, t, terms, model.joint_names, q=samples.q[ks], title=f"{short}\nfrom the inverse_dynamics node over DDS")
         print(f"  wrote {Path(out).resolve()}")
         return 0 if n == len(stamps) and error < 1e-9 else 1
 

@@ -10,6 +10,8 @@ import subprocess
 import sys
 
 import numba
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -267,12 +269,15 @@ def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds
 
 
 def test_a_non_unit_axis_is_refused():
+    """Joint normalises its axis; a Chain built by hand with a non-unit one is refused by the kernel, not misread."""
     model = RobotModel(
         [Joint("j", REVOLUTE, np.array([0.0, 0.0, 2.0]), np.eye(4), np.eye(4))],
         [RigidBody(1.0, np.zeros(3), np.eye(3) * 0.01)],
     )
+    assert model.chain.axes[0] == pytest.approx([0.0, 0.0, 1.0])
+    chain = dataclasses.replace(model.chain, axes=np.array([[0.0, 0.0, 2.0]]))
     with pytest.raises(ModelError, match="unit"):
-        fast.lagrange_terms(model.chain, np.zeros(1), np.zeros(1), np.zeros(1))
+        fast.lagrange_terms(chain, np.zeros(1), np.zeros(1), np.zeros(1))
 
 
 def test_import_compiles_nothing_and_needs_no_pinocchio():

@@ -1,0 +1,459 @@
+"""Latency of the inverse_dynamics node over DDS, as ratios to a bare relay node measured the same way.
+
+    python bench/node_latency.py            # 3 node runs and 3 relay runs, alternating, 20 s each (~2.5 min)
+    python bench/node_latency.py --quick    # 1 + 1 runs of 5 s
+
+Every run is three processes on this machine plus this orchestrator (which only waits):
+- a publisher of 7-DoF sensor_msgs/JointState at 1 kHz (the Panda's joints along a smooth trajectory, effort = q̈),
+  stamped with the wall clock at the moment of publishing;
+- the node under test: `inverse_dynamics_node --ros-args --params-file config/panda_node.yaml` with every term
+  topic on (~/torques, inertia, coriolis, gravity, friction, external, mass_matrix) and its default executor
+  (rclpy.experimental.EventsExecutor in a spin_once loop; `--executor single_threaded` for rclpy's default) — or
+  the bare relay, which copies the input's positions into a Float64MultiArray and does nothing else (rclpy's
+  default executor, `rclpy.spin`);
+- a receiver of `effort_commands` that records arrival times (wall clock; EventsExecutor, the lighter instrument).
+Which input an output answers is found by its content: the receiver precomputes, with the node's own pipeline,
+the exact bytes of τ for every input (for the relay: of the positions), so latency = arrival − input stamp per
+message, and any input without an output is lost. The first `--warmup` seconds are published before the measured
+window, with the node started right after the publisher: its start to first output is measured too.
+
+The machine is shared and noisy (a bare relay's p99 varied 1.7–11 ms between runs), so node and relay runs
+alternate and the verdict is on medians of their ratios. Targets: median p50 and p99 ratios ≤ 1.2; the node loses
+no more than the relay; 0 lost with reliable QoS and a deep queue (the default here: reliable, depth 100); node
+start to first output ≤ 2 s. "others CPU" is how many CPUs' worth of time processes outside the run used meanwhile.
+`--fast-discovery` makes every process announce itself every 0.2 s instead of Fast DDS's 3 s: start to first
+output is then the node's own start-up, not the wait for the next DDS announcement.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import signal
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from robot_dynamics.ros.processes import DomainLease, ManagedProcess, node_process, ros_environment  # noqa: E402
+
+NS = 1_000_000_000
+PANDA_PARAMS = ROOT / "config" / "panda_node.yaml"
+# Every term topic on: friction, a wrench and the mass matrix on top of the panda_node.yaml defaults.
+NODE_OVERRIDES: dict[str, Any] = {
+    "publish_mass_matrix": True,
+    "friction.viscous": [0.1],
+    "friction.coulomb": [0.2],
+    "wrench.force": [1.0, 0.0, -2.0],
+}
+
+
+# ---------------------------------------------------------------------------------------------- the input stream
+def trajectory_samples(count: int, rate: float) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """The Panda's joint names and `count` samples of a smooth trajectory whose 7-tuples never repeat.
+
+    SineTrajectory.default has commensurate frequencies (it repeats every 20 s), which would make two inputs
+    indistinguishable by content: the √k detuning breaks that.
+    """
+    from robot_dynamics.trajectory import SineTrajectory
+
+    base = SineTrajectory.default(7)
+    traj = SineTrajectory(base.centre, 0.6 * base.amplitude, base.frequency + 0.013 * np.sqrt(np.arange(7.0)), base.phase)
+    q, qd, qdd = traj.at(np.arange(count) / rate)
+    return [f"panda_joint{k}" for k in range(1, 8)], np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd)
+
+
+def node_parameters() -> dict[str, Any]:
+    """The node's parameters: config/panda_node.yaml plus NODE_OVERRIDES, as {dotted name: value}."""
+    import yaml
+
+    def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    doc = yaml.safe_load(PANDA_PARAMS.read_text())
+    return flatten(doc["/**"]["ros__parameters"]) | NODE_OVERRIDES
+
+
+def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
+    """bytes of effort_commands.data → input index, computed as the node (or the relay) will compute it."""
+    names, q, qd, qdd = trajectory_samples(count, rate)
+    if kind == "relay":
+        return {q[k].tobytes(): k for k in range(count)}
+    from robot_dynamics.ros.conversions import FeedforwardPipeline, joint_state_from_arrays
+    from robot_dynamics.ros.parameters import RuntimeConfig, apply_to_model, resolve_model_file
+    from robot_dynamics.sources import load_model
+
+    values = node_parameters()
+    model = load_model(resolve_model_file(values["model_file"]), base_link=values["base_link"], tip_link=values["tip_link"])
+    runtime = RuntimeConfig.from_values({k: v for k, v in values.items()})
+    apply_to_model(model, runtime)
+    pipeline = FeedforwardPipeline(model, settings=runtime.settings())
+    table = {}
+    for k in range(count):
+        ev = pipeline.evaluate(joint_state_from_arrays(names, q[k], qd[k], qdd[k], stamp_ns=k))
+        table[ev.command.tobytes()] = k
+    return table
+
+
+def qos(reliability: str, depth: int) -> Any:
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    policy = ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=policy, durability=DurabilityPolicy.VOLATILE)
+
+
+def init_rclpy() -> Any:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    return rclpy
+
+
+def stop_event() -> threading.Event:
+    """SIGINT/SIGTERM → an event (the roles' loops check it)."""
+    event = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: event.set())
+    return event
+
+
+# ---------------------------------------------------------------------------------------------- roles (subprocesses)
+def role_publisher(args: argparse.Namespace) -> int:
+    """Publish warmup + measured inputs at `rate`, stamped with the wall clock when published; save the stamps."""
+    rclpy = init_rclpy()
+    from robot_dynamics.ros.conversions import joint_state_from_arrays
+
+    stop = stop_event()
+    count = args.count
+    names, q, qd, qdd = trajectory_samples(count, args.rate)
+    messages = [joint_state_from_arrays(names, q[k], qd[k], qdd[k]) for k in range(count)]
+    node = rclpy.create_node("bench_publisher")
+    pub = node.create_publisher(type(messages[0]), "joint_states", qos(args.reliability, args.depth))
+    stamps = np.zeros(count, dtype=np.int64)
+    print("ready", flush=True)
+    period = 1.0 / args.rate
+    start = time.monotonic()
+    for k in range(count):
+        if stop.is_set():
+            break
+        delay = start + k * period - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)  # late: publish at once (the rate holds on average, the schedule does not drift)
+        now = time.time_ns()
+        stamp = messages[k].header.stamp
+        stamp.sec, stamp.nanosec = divmod(now, NS)
+        stamps[k] = now
+        pub.publish(messages[k])
+    np.save(args.output, stamps)
+    print(f"done {time.monotonic() - start:.3f}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def role_receiver(args: argparse.Namespace) -> int:
+    """Record (input index, arrival) for every effort_commands message until SIGINT; save them."""
+    table = expected_outputs(args.kind, args.count, args.rate)
+    rclpy = init_rclpy()
+    from std_msgs.msg import Float64MultiArray
+
+    stop = stop_event()
+    node = rclpy.create_node("bench_receiver")
+    index = np.full(args.count * 2, -1, dtype=np.int64)
+    arrival = np.zeros(args.count * 2, dtype=np.int64)
+    n = [0, 0]  # received, unmatched
+
+    def on_message(msg: Any) -> None:
+        t = time.time_ns()
+        k = table.get(msg.data.tobytes(), -1)
+        i = n[0]
+        if i < len(index):
+            index[i], arrival[i] = k, t
+        n[0] += 1
+        n[1] += k < 0
+
+    node.create_subscription(Float64MultiArray, "effort_commands", on_message, qos(args.reliability, args.depth))
+    executor = make_receiver_executor(args.receiver_executor)
+    executor.add_node(node)
+    print(f"ready {len(table)} distinct expected outputs", flush=True)
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    m = min(n[0], len(index))
+    np.savez(args.output, index=index[:m], arrival=arrival[:m], unmatched=n[1])
+    print("saved", flush=True)
+    os._exit(0)  # the EventsExecutor's teardown can hang in these wheels; the results are on disk
+
+
+def make_receiver_executor(kind: str) -> Any:
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def role_relay(args: argparse.Namespace) -> int:
+    """The baseline: copy each input's positions into a Float64MultiArray; rclpy's default executor and spin()."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    rclpy.init()  # rclpy's own SIGINT/SIGTERM handling: the plain minimal node
+    node = rclpy.create_node("relay")
+    pub = node.create_publisher(Float64MultiArray, "effort_commands", qos(args.reliability, args.depth))
+
+    def relay(msg: JointState) -> None:
+        out = Float64MultiArray()
+        out.data = msg.position
+        pub.publish(out)
+
+    node.create_subscription(JointState, "joint_states", relay, qos(args.reliability, args.depth))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- the orchestrator
+@dataclass
+class RunResult:
+    kind: str  # node | relay
+    index: int
+    sent: int  # measured inputs
+    received: int  # measured inputs with an output
+    lost: int
+    unmatched: int  # outputs that match no input (should be 0)
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    first_output_s: float  # from the process's start to the first output of any input
+    ready_s: float  # from the process's start to the node's "ready" log line (subscribed, about to spin); relay: nan
+    publish_rate_hz: float
+    stop_s: float  # SIGINT to exit
+    others_cpu: float  # CPUs' worth of time that processes outside this run used meanwhile (the machine is shared)
+    exit_code: int | None
+
+
+def role_command(role: str, args: argparse.Namespace, output: Path, kind: str = "") -> list[str]:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--role", role, "--output", str(output), "--count", str(args.count),
+           "--rate", str(args.rate), "--reliability", args.reliability, "--depth", str(args.depth),
+           "--receiver-executor", args.receiver_executor]
+    return cmd + (["--kind", kind] if kind else [])
+
+
+def wait_for_line(process: ManagedProcess, word: str, timeout: float) -> str:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for line in process.output().splitlines():
+            if line.startswith(word):
+                return line
+        if not process.running():
+            raise RuntimeError(f"{process.args[3] if len(process.args) > 3 else process.args}: exited:\n{process.output()[-3000:]}")
+        time.sleep(0.02)
+    raise RuntimeError(f"no '{word}' within {timeout:g} s:\n{process.output()[-3000:]}")
+
+
+def node_ros_args(args: argparse.Namespace) -> list[str]:
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return str(v).lower()
+        if isinstance(v, list):
+            return "[" + ",".join(str(float(x)) for x in v) + "]"
+        return str(v)
+
+    overrides = NODE_OVERRIDES | {
+        "executor": args.executor,
+        "qos.input.depth": args.depth,
+        "qos.output.depth": args.depth,
+        "qos.input.reliability": args.reliability,
+        "qos.output.reliability": args.reliability,
+    }
+    ros_args = ["--params-file", str(PANDA_PARAMS)]
+    for k, v in overrides.items():
+        ros_args += ["-p", f"{k}:={value(v)}"]
+    return ros_args
+
+
+def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], work: Path) -> RunResult:
+    tag = f"{kind}{i}"
+    receiver = ManagedProcess(role_command("receiver", args, work / f"{tag}_received.npz", kind), env, work / f"{tag}_receiver.log")
+    publisher = ManagedProcess(role_command("publisher", args, work / f"{tag}_stamps.npy"), env, work / f"{tag}_publisher.log")
+    if kind == "node":
+        under_test = node_process(node_ros_args(args), env, work / f"{tag}_node.log")
+    else:
+        under_test = ManagedProcess(role_command("relay", args, work / "unused"), env, work / f"{tag}_relay.log")
+    processes = [receiver, publisher, under_test]
+    try:
+        receiver.start()
+        wait_for_line(receiver, "ready", 120)
+        publisher.start()
+        wait_for_line(publisher, "ready", 60)
+        started_ns = time.time_ns()
+        under_test.start()
+        ours = [p.pid for p in processes]
+        load0 = cpu_seconds(ours)
+        wait_for_line(publisher, "done", args.count / args.rate + 120)
+        load1 = cpu_seconds(ours)
+        others_cpu = max(0.0, ((load1[0] - load0[0]) - (load1[1] - load0[1])) / max(load1[2] - load0[2], 1e-9))
+        time.sleep(0.5)  # the last outputs in flight
+        code, stop_s = under_test.signal_and_wait(signal.SIGINT, timeout=5.0)
+        receiver.signal_and_wait(signal.SIGINT, timeout=10.0)
+    finally:
+        for p in processes:
+            p.stop()
+    publish_seconds = float(wait_for_line(publisher, "done", 1).split()[1])
+    ready_s = float("nan")
+    for line in under_test.output().splitlines():
+        if "]: ready: " in line:  # "[INFO] [<wall clock s>] [inverse_dynamics]: ready: ..."
+            ready_s = float(line.split("]")[1].strip(" [")) - started_ns / NS
+            break
+    stamps = np.load(work / f"{tag}_stamps.npy")
+    rec = np.load(work / f"{tag}_received.npz")
+    index, arrival = rec["index"], rec["arrival"]
+    ok = index >= 0
+    first_output_s = (arrival[ok].min() - started_ns) / NS if ok.any() else float("nan")
+    measured = ok & (index >= args.warmup_count)
+    seen = np.zeros(args.count, dtype=bool)
+    latency = np.full(args.count, np.nan)
+    seen[index[measured]] = True
+    latency[index[measured]] = (arrival[measured] - stamps[index[measured]]) / 1e6
+    window = slice(args.warmup_count, args.count)
+    lat = latency[window][seen[window]]
+    sent = args.count - args.warmup_count
+    received = int(seen[window].sum())
+    pct = np.percentile(lat, [50, 99]) if len(lat) else [float("nan")] * 2
+    return RunResult(
+        kind=kind, index=i, sent=sent, received=received, lost=sent - received, unmatched=int(rec["unmatched"]),
+        p50_ms=float(pct[0]), p99_ms=float(pct[1]), max_ms=float(np.max(lat)) if len(lat) else float("nan"),
+        first_output_s=float(first_output_s), ready_s=ready_s, publish_rate_hz=args.count / publish_seconds, stop_s=stop_s,
+        others_cpu=others_cpu, exit_code=code,
+    )
+
+
+def cpu_seconds(pids: list[int]) -> tuple[float, float, float]:
+    """(CPU seconds the whole machine has been busy, CPU seconds of `pids` and their threads, wall time) now."""
+    tick = os.sysconf("SC_CLK_TCK")
+    fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    busy = sum(int(v) for i, v in enumerate(fields[:8]) if i not in (3, 4)) / tick  # all but idle and iowait
+    own = 0.0
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            own += (int(stat[11]) + int(stat[12])) / tick
+        except (OSError, IndexError):
+            pass
+    return busy, own, time.monotonic()
+
+
+def machine() -> str:
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu or platform.processor()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def orchestrate(args: argparse.Namespace) -> int:
+    work = Path(tempfile.mkdtemp(prefix="node_latency_"))
+    results: list[RunResult] = []
+    with DomainLease() as lease:
+        assert lease.domain_id is not None
+        env = ros_environment(lease.domain_id, work / "ros_log", fast_discovery=args.fast_discovery)
+        print(f"machine: {machine()}")
+        print(f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after {args.warmup:g} s of warm-up; "
+              f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; relay: rclpy default executor "
+              f"(spin); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
+              f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
+        print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
+              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10}")
+        for i in range(args.runs):
+            for kind in ("node", "relay"):
+                r = one_run(kind, i, args, env, work)
+                results.append(r)
+                print(f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
+                      f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} {r.exit_code!s:>4} {r.others_cpu:10.2f}", flush=True)
+    node = [r for r in results if r.kind == "node"]
+    relay = [r for r in results if r.kind == "relay"]
+    p50_ratios = [n.p50_ms / r.p50_ms for n, r in zip(node, relay)]
+    p99_ratios = [n.p99_ms / r.p99_ms for n, r in zip(node, relay)]
+    med = statistics.median
+    print(f"median node/relay ratio (pairs of alternating runs): p50 {med(p50_ratios):.2f}  p99 {med(p99_ratios):.2f}"
+          f"   [per pair p50 {', '.join(f'{x:.2f}' for x in p50_ratios)}; p99 {', '.join(f'{x:.2f}' for x in p99_ratios)}]")
+    print(f"medians: node p50 {med(r.p50_ms for r in node):.3f} ms, p99 {med(r.p99_ms for r in node):.3f} ms; "
+          f"relay p50 {med(r.p50_ms for r in relay):.3f} ms, p99 {med(r.p99_ms for r in relay):.3f} ms")
+    print(f"lost: node {sum(r.lost for r in node)} of {sum(r.sent for r in node)}, relay {sum(r.lost for r in relay)} of "
+          f"{sum(r.sent for r in relay)}; node start to ready: {', '.join(f'{r.ready_s:.2f}' for r in node)} s, "
+          f"to first output: {', '.join(f'{r.first_output_s:.2f}' for r in node)} s")
+    verdict = {
+        "p50 ratio <= 1.2": med(p50_ratios) <= 1.2,
+        "p99 ratio <= 1.2": med(p99_ratios) <= 1.2,
+        "node lost <= relay lost": sum(r.lost for r in node) <= sum(r.lost for r in relay),
+        "0 lost (reliable)": args.reliability != "reliable" or sum(r.lost for r in node) == 0,
+        "start to first output <= 2 s": all(r.first_output_s <= 2.0 for r in node),
+        "SIGINT stop, exit 0": all(r.exit_code == 0 and r.stop_s <= 2.0 for r in node),
+    }
+    print("targets: " + "; ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in verdict.items()))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"machine": machine(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2))
+    print(f"logs: {work}")
+    return 0
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", type=int, default=3, help="node runs (and as many relay runs), alternating (default 3)")
+    p.add_argument("--duration", type=float, default=20.0, help="measured seconds per run (default 20)")
+    p.add_argument("--warmup", type=float, default=6.0, help="seconds published before the measured window, the node starting at once: "
+                   "more than the 1-4 s that start-up and DDS discovery take here (default 6)")
+    p.add_argument("--rate", type=float, default=1000.0, help="input rate, Hz (default 1000)")
+    p.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
+    p.add_argument("--depth", type=int, default=100, help="history depth of every endpoint (default 100)")
+    p.add_argument("--executor", choices=("events", "single_threaded"), default="events", help="the node's executor (default events)")
+    p.add_argument("--receiver-executor", choices=("single_threaded", "events"), default="events",
+                   help="the receiver's executor (the measuring instrument; default events: less overhead of its own)")
+    p.add_argument("--fast-discovery", action="store_true",
+                   help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
+    p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
+    p.add_argument("--json", default="", help="also write the results here")
+    # internal: the roles this script runs as subprocesses
+    p.add_argument("--role", choices=("publisher", "receiver", "relay"), help=argparse.SUPPRESS)
+    p.add_argument("--kind", choices=("node", "relay"), help=argparse.SUPPRESS)
+    p.add_argument("--output", help=argparse.SUPPRESS)
+    p.add_argument("--count", type=int, help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.quick:
+        args.runs, args.duration = 1, 5.0
+    if args.role:
+        return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay}[args.role](args)
+    args.warmup_count = int(round(args.warmup * args.rate))
+    args.count = args.warmup_count + int(round(args.duration * args.rate))
+    return orchestrate(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

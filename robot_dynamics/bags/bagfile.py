@@ -1,0 +1,532 @@
+"""rosbag2 bags through rosbags: a reader whose every failure is one readable BagError, and a writer with a bulk path.
+
+Reading: `BagReader` opens a bag directory (or a bare .mcap/.db3 file), lists its topics, and iterates the raw CDR
+of chosen connections. A missing, truncated or corrupt bag — whether that shows when opening or halfway through
+the messages — becomes a BagError (a ModelError, so the command line prints one line and exits 2).
+
+Writing: `BagWriter` is rosbags' Writer (bag format version 9, Jazzy's; sqlite3 or mcap) plus `write_block`, which
+writes many messages of several topics interleaved — message i of every topic, then message i+1 — from batches of
+CDR (`jointstate_cdr.Encoded`, or (N, size) byte arrays). rosbags' `Writer.write` costs 2–8 µs a message in Python; the bulk paths write the same bytes for a
+fraction of that:
+- mcap: whole records and chunks built with numpy, chunk boundaries, message indexes and statistics exactly as
+  rosbags' McapWriter makes them (a test checks the two files byte for byte);
+- sqlite3: one executemany for the block, the same rows as one execute each.
+Both touch rosbags' writer internals, so they are used only with the rosbags versions they were checked against;
+any other version (or compression) takes the plain per-message path, which is slower and otherwise the same.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import defaultdict
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from importlib.metadata import version
+from io import BytesIO
+from itertools import islice
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_dynamics.errors import ModelError
+
+if TYPE_CHECKING:
+    from robot_dynamics.bags.jointstate_cdr import Encoded
+
+STORAGES = ("mcap", "sqlite3")
+BAG_VERSION = 9  # rosbag2's metadata version in Jazzy
+BULK_TESTED_ROSBAGS = ("0.11.9",)  # the versions whose writer internals the bulk paths were checked against
+MCAP_CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk once it grows past this (storage_mcap.py)
+MCAP_MESSAGE_OPCODE = 0x05
+MCAP_MESSAGE_HEADER = 31  # opcode 1, record length 8, channel id 2, sequence 4, log time 8, publish time 8
+
+Rows = NDArray[np.uint8]
+
+
+class BagError(ModelError):
+    """A bag that cannot be read or written as asked; the message names the bag and what is wrong."""
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag."""
+
+    name: str
+    msgtype: str
+    count: int
+
+    def __str__(self) -> str:
+        return f"{self.name} ({self.msgtype}, {self.count} messages)"
+
+
+def _reader_errors() -> tuple[type[BaseException], ...]:
+    """What rosbags and the libraries under it raise for a bad bag (not for a bug in this module)."""
+    import apsw
+    from rosbags.rosbag2 import ReaderError
+
+    # Corrupt bytes surface as whatever the parsing step trips over: a bad length overflows a seek, a bad opcode
+    # indexes past an end, lz4 raises RuntimeError. Caught only around rosbags' own reading calls.
+    errors: list[type[BaseException]] = [ReaderError, apsw.Error, struct.error, OSError, EOFError, ValueError, KeyError,
+                                         TypeError, IndexError, ArithmeticError, RuntimeError]
+    try:
+        from backports import zstd
+
+        errors.append(zstd.ZstdError)
+    except (ImportError, AttributeError):  # pragma: no cover - other Python versions
+        pass
+    return tuple(errors)
+
+
+# ---------------------------------------------------------------------------------------------- reading
+class BagReader:
+    """A rosbag2 bag opened for reading; use as a context manager."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._reader: Any = None
+
+    def __enter__(self) -> BagReader:
+        self.open()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def open(self) -> None:
+        from rosbags.rosbag2 import Reader
+
+        path = self.path
+        if not path.exists():
+            raise BagError(f"no such bag: {path}")
+        if path.is_dir() and not (path / "metadata.yaml").is_file():
+            raise BagError(
+                f"{path} is not a rosbag2 bag: it has no metadata.yaml (a recording that was killed? "
+                "`ros2 bag reindex` rebuilds it)"
+            )
+        try:
+            reader = Reader(path)
+            reader.open()
+        except _reader_errors() as exc:
+            raise BagError(f"cannot read bag {path}: {_one_line(exc)}") from None
+        self._reader = reader
+
+    def close(self) -> None:
+        reader, self._reader = self._reader, None
+        if reader is not None:
+            try:
+                reader.close()
+            except _reader_errors():  # closing a half-broken bag must not hide the error that stopped us
+                pass
+
+    @property
+    def reader(self) -> Any:
+        if self._reader is None:
+            raise BagError(f"bag {self.path} is not open")
+        return self._reader
+
+    @property
+    def storage(self) -> str:
+        """'mcap' or 'sqlite3'."""
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        storage = self.reader.storage
+        inner = getattr(storage, "storages", [storage])
+        return "mcap" if inner and isinstance(inner[0], McapReader) else "sqlite3"
+
+    @property
+    def start_ns(self) -> int:
+        return int(self.reader.start_time)
+
+    @property
+    def end_ns(self) -> int:
+        return int(self.reader.end_time)
+
+    def topics(self) -> list[TopicInfo]:
+        """Every topic with its type and message count, sorted by name."""
+        counts: dict[tuple[str, str], int] = defaultdict(int)
+        for c in self.reader.connections:
+            counts[(c.topic, c.msgtype)] += c.msgcount
+        return [TopicInfo(name, msgtype, n) for (name, msgtype), n in sorted(counts.items())]
+
+    def connections(self, topic: str, msgtype: str | None = None) -> list[Any]:
+        """The connections of `topic`; BagError listing the bag's topics if it is not there or of another type."""
+        found = [c for c in self.reader.connections if c.topic == topic]
+        if not found:
+            listing = "; ".join(str(t) for t in self.topics()) or "none"
+            raise BagError(f"topic {topic} is not in {self.path}; its topics: {listing}")
+        if msgtype is not None:
+            wrong = sorted({c.msgtype for c in found if c.msgtype != msgtype})
+            if wrong:
+                raise BagError(f"topic {topic} in {self.path} is {', '.join(wrong)}, not {msgtype}")
+        return found
+
+    def messages(self, connections: Sequence[Any], start_ns: int | None = None) -> Iterator[tuple[Any, int, bytes]]:
+        """(connection, log time ns, raw CDR) in log-time order; a bag that breaks part-way raises BagError."""
+        for chunk in self.batches(connections, 256, start_ns):
+            yield from chunk
+
+    def batches(self, connections: Sequence[Any], size: int, start_ns: int | None = None) -> Iterator[list[tuple[Any, int, bytes]]]:
+        """The same messages in lists of up to `size` (one Python layer less per message than `messages`)."""
+        errors = _reader_errors()
+        iterator = self.reader.messages(connections=list(connections), start=start_ns)
+        while True:
+            try:
+                chunk = list(islice(iterator, size))
+            except errors as exc:
+                raise BagError(f"cannot read bag {self.path}: {_one_line(exc)}") from None
+            if not chunk:
+                return
+            yield chunk
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+# ---------------------------------------------------------------------------------------------- QoS
+_NS = 1_000_000_000
+
+
+def qos_profile(*, depth: int = 10, reliability: str = "reliable", durability: str = "volatile") -> Any:
+    """A keep-last offered QoS profile for a bag's metadata (rosbags' Qos); durations left at the default."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, depth, QosReliability[reliability.upper()], QosDurability[durability.upper()],
+               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+def qos_from_rclpy(profile: Any) -> Any:
+    """rclpy's QoSProfile (e.g. a publisher's, from the graph) → rosbags' Qos. The enums share their values."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    def duration(d: Any) -> Any:
+        ns = int(d.nanoseconds)
+        return QosTime(ns // _NS, ns % _NS)
+
+    return Qos(QosHistory(int(profile.history)), int(profile.depth), QosReliability(int(profile.reliability)),
+               QosDurability(int(profile.durability)), duration(profile.deadline), duration(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)), duration(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+# ---------------------------------------------------------------------------------------------- writing
+def typestore() -> Any:
+    """rosbags' message definitions of ROS 2 Jazzy (what the bag's message_definitions table records)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+class BagWriter:
+    """A new rosbag2 bag (version 9) in `storage` format; use as a context manager (an exception aborts it)."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap", *, bulk: bool = True) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+        if storage not in STORAGES:
+            raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+        self.path = Path(path)
+        self.storage_name = storage
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        try:
+            self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
+            self._writer.open()
+        except (WriterError, OSError) as exc:
+            raise BagError(f"cannot create bag {self.path}: {_one_line(exc)}") from None
+        self._types: Any = None
+        self._records: McapRecords | None = None  # the mcap record buffer, reused while the layouts stay
+        self.bulk = _bulk_path(self._writer) if bulk else "per-message"
+        self.count = 0
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_rest: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def add_topic(self, topic: str, msgtype: str, *, qos: Sequence[Any] = (), msgdef: str | None = None, rihs01: str | None = None) -> Any:
+        """A connection for `topic`; the definition comes from the Jazzy typestore unless msgdef/rihs01 are given."""
+        if msgdef is None or rihs01 is None:
+            if self._types is None:
+                self._types = typestore()
+            if msgtype not in self._types.fielddefs:
+                raise BagError(f"no message definition for {msgtype} (topic {topic})")
+            return self._writer.add_connection(topic, msgtype, typestore=self._types, offered_qos_profiles=list(qos))
+        return self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=list(qos))
+
+    def write(self, connection: Any, timestamp_ns: int, data: bytes | memoryview) -> None:
+        """One message."""
+        if self.bulk == "mcap-bulk":
+            _flush_pending_index(self._writer.storage)
+        self._writer.write(connection, int(timestamp_ns), data)
+        self.count += 1
+
+    def write_block(self, connections: Sequence[Any], timestamps_ns: NDArray[np.int64], messages: Sequence[Encoded | Rows]) -> None:
+        """N messages on each connection, interleaved: for i in 0..N-1, message i of messages[k] on connections[k],
+        all at timestamps_ns[i]. Each messages[k] is an `Encoded` batch or an (N, size) array of CDR rows."""
+        timestamps = np.asarray(timestamps_ns, dtype=np.int64)
+        n = len(timestamps)
+        if n == 0:
+            return
+        batches = [_encoded(m) for m in messages]
+        if len(connections) != len(batches) or any(b.count != n for b in batches):
+            raise ValueError("write_block: one batch of N messages per connection, N = len(timestamps)")
+        if timestamps.min() < 0:
+            raise BagError("a bag timestamp cannot be negative")
+        cids = [c.id for c in connections]
+        if self.bulk == "mcap-bulk":
+            if self._records is None or not self._records.fits(cids, batches, n):
+                self._records = McapRecords(cids, batches, n)
+            _mcap_block(self._writer, cids, timestamps, self._records.fill(timestamps, batches), self._records.sizes(n))
+        elif self.bulk == "sqlite3-bulk":
+            _sqlite_block(self._writer, cids, timestamps, [b.rows() for b in batches])
+        else:
+            _plain_block(self._writer, connections, timestamps, [b.rows() for b in batches])
+        self.count += n * len(connections)
+
+    def close(self) -> None:
+        """Finish the bag: indexes, statistics, metadata.yaml. It is readable only after this."""
+        if self.bulk == "mcap-bulk":
+            _flush_pending_index(self._writer.storage)
+        self._writer.close()
+
+    def abort(self) -> None:
+        """Stop without finishing (the caller removes the files)."""
+        self._writer.abort()
+
+
+def _bulk_path(writer: Any) -> str:
+    """Which write_block path fits this writer: 'mcap-bulk', 'sqlite3-bulk' or 'per-message'."""
+    from rosbags.rosbag2.enums import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter
+    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+
+    if version("rosbags") not in BULK_TESTED_ROSBAGS or writer.compression_mode != CompressionMode.NONE:
+        return "per-message"
+    if type(writer.storage) is McapWriter:
+        return "mcap-bulk"
+    if type(writer.storage) is Sqlite3Writer:
+        return "sqlite3-bulk"
+    return "per-message"
+
+
+def _split(rows: Rows) -> list[bytes]:
+    size = rows.shape[1]
+    flat = np.ascontiguousarray(rows).tobytes()
+    return [flat[i : i + size] for i in range(0, len(flat), size)]
+
+
+def _plain_block(writer: Any, connections: Sequence[Any], timestamps: NDArray[np.int64], rows: Sequence[Rows]) -> None:
+    datas = [_split(r) for r in rows]
+    for i, t in enumerate(timestamps.tolist()):
+        for connection, data in zip(connections, datas):
+            writer.write(connection, t, data[i])
+
+
+def _count_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64]) -> None:
+    """What rosbags' Writer.write keeps per message: counts per connection, first and last timestamp."""
+    for cid in cids:
+        writer.counts[cid] += len(timestamps)
+    writer.min_timestamp = min(writer.min_timestamp, int(timestamps.min()))
+    writer.max_timestamp = max(writer.max_timestamp, int(timestamps.max()))
+
+
+def _sqlite_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64], rows: Sequence[Rows]) -> None:
+    datas = [_split(r) for r in rows]
+    ts = timestamps.tolist()
+    k = range(len(cids))
+    writer.storage.cursor.executemany(
+        "INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)",
+        ((cids[j], ts[i], datas[j][i]) for i in range(len(ts)) for j in k),
+    )
+    _count_block(writer, cids, timestamps)
+
+
+# ------------------------------------------------------------------ mcap, in bulk
+def _encoded(messages: Encoded | Rows) -> Encoded:
+    from robot_dynamics.bags.jointstate_cdr import Encoded  # here: replay and record need no numba
+
+    if isinstance(messages, Encoded):
+        return messages
+    rows = np.ascontiguousarray(messages, dtype=np.uint8)
+    return Encoded(bytes(rows.shape[1]), ((0, rows),), rows.shape[0])
+
+
+class McapRecords:
+    """The mcap message records of a block, in write order, in one buffer reused from block to block.
+
+    Everything but the timestamps, the stamps and the numbers is the same in every block of a run (record
+    headers, channel ids, message templates), so it is written into the buffer once; each block then writes
+    only its columns, and the block's records are one contiguous slice of the buffer.
+    """
+
+    def __init__(self, cids: Sequence[int], batches: Sequence[Encoded], capacity: int) -> None:
+        self.key = (tuple(cids), tuple(b.template for b in batches))
+        self.record_sizes = [MCAP_MESSAGE_HEADER + b.size for b in batches]
+        self.capacity = capacity
+        self.buffer = np.empty((capacity, sum(self.record_sizes)), dtype=np.uint8)
+        self.at: list[int] = []
+        at = 0
+        for cid, b, size in zip(cids, batches, self.record_sizes):
+            head = struct.pack("<BQHI", MCAP_MESSAGE_OPCODE, size - 9, cid, 0)  # the length excludes opcode and itself
+            self.buffer[:, at : at + 15] = np.frombuffer(head, np.uint8)
+            self.buffer[:, at + MCAP_MESSAGE_HEADER : at + size] = np.frombuffer(b.template, np.uint8)
+            self.at.append(at)
+            at += size
+
+    def fits(self, cids: Sequence[int], batches: Sequence[Encoded], n: int) -> bool:
+        return n <= self.capacity and self.key == (tuple(cids), tuple(b.template for b in batches))
+
+    def fill(self, timestamps: NDArray[np.int64], batches: Sequence[Encoded]) -> Rows:
+        """The block's records as a flat byte array (a view of the buffer, valid until the next fill)."""
+        n = len(timestamps)
+        block = self.buffer[:n]
+        times = np.repeat(timestamps.astype("<u8"), 2).view(np.uint8).reshape(n, 16)  # log time, publish time:
+        for at, b in zip(self.at, batches):  # rosbags writes the log time for both
+            block[:, at + 15 : at + 31] = times
+            b.fill(block[:, at + MCAP_MESSAGE_HEADER : at + MCAP_MESSAGE_HEADER + b.size], template=False)
+        return block.reshape(-1)
+
+    def sizes(self, n: int) -> NDArray[np.int64]:
+        """Each record's size, in write order."""
+        return np.tile(np.array(self.record_sizes, dtype=np.int64), n)
+
+
+def _mcap_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64], flat: Rows, sizes: NDArray[np.int64]) -> None:
+    """McapWriter.write for every message of the block, without a Python call per message.
+
+    rosbags appends each record to the pending chunk and closes the chunk as soon as it is larger than
+    MCAP_CHUNK_LIMIT; the same boundaries are found here with a search over the records' cumulative sizes, and a
+    chunk that closes is written straight from the block (no copy through the pending chunk's buffer).
+    """
+    storage = writer.storage
+    view = memoryview(flat)
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
+    record_ts = np.repeat(timestamps, len(cids))
+    first, total = 0, len(sizes)
+    while first < total:
+        pending = storage.chunk.bio.tell()
+        # Record r closes the chunk when pending + (ends[r] - starts[first]) > limit.
+        last = max(int(np.searchsorted(ends, MCAP_CHUNK_LIMIT - pending + starts[first], side="right")), first)
+        stop = min(last + 1, total)
+        part = slice(first, stop)
+        offsets = pending + starts[part] - starts[first]
+        data = view[starts[first] : ends[stop - 1]]
+        entries = _index_entries(cids, first, record_ts[part], offsets)
+        if last < total:
+            _mcap_write_chunk(storage, data, entries, record_ts[part])
+        else:
+            _mcap_append(storage, data, entries, record_ts[part])
+        first = stop
+    for cid in cids:
+        storage.channel_stats[cid] += len(timestamps)
+    storage.message_start_time = min(storage.message_start_time, int(timestamps.min()))
+    storage.message_end_time = max(storage.message_end_time, int(timestamps.max()))
+    _count_block(writer, cids, timestamps)
+
+
+def _index_entries(cids: Sequence[int], first: int, ts: NDArray[np.int64], offsets: NDArray[np.int64]) -> list[tuple[int, tuple[Any, Any]]]:
+    """(channel, (timestamps, offsets)) of the records first, first+1, …: record r is on channel cids[r % K].
+
+    Channels come in order of first appearance — the order in which McapWriter's defaultdict meets them, which
+    decides the order of the message indexes in the file.
+    """
+    k = len(cids)
+    return [(cids[(first + d) % k], (ts[d::k], offsets[d::k])) for d in range(min(k, len(ts)))]
+
+
+def _mcap_append(storage: Any, data: memoryview, entries: list[tuple[int, Any]], ts: NDArray[np.int64]) -> None:
+    """Records into the pending chunk, with their index entries, as McapWriter.write keeps them."""
+    chunk = storage.chunk
+    chunk.bio.write(data)
+    chunk.message_start_time = min(chunk.message_start_time, int(ts.min()))
+    chunk.message_end_time = max(chunk.message_end_time, int(ts.max()))
+    for cid, entry in entries:
+        chunk.msgs[cid].append(entry)
+
+
+def _mcap_write_chunk(storage: Any, data: memoryview, entries: list[tuple[int, Any]], ts: NDArray[np.int64]) -> None:
+    """The pending chunk plus `data`, closed: McapWriter.close_chunk's bytes, written without building them twice."""
+    from rosbags.rosbag2.storage_mcap import PendingChunk, write_string, write_uint16, write_uint32, write_uint64
+
+    chunk = storage.chunk
+    start = min(chunk.message_start_time, int(ts.min()))
+    end = max(chunk.message_end_time, int(ts.max()))
+    index: dict[int, list[Any]] = {cid: list(entries) for cid, entries in chunk.msgs.items()}
+    for cid, entry in entries:
+        index.setdefault(cid, []).append(entry)
+    pending = chunk.bio.getbuffer()
+    size = len(pending) + len(data)
+    if storage.compression:
+        parts: list[Any] = [storage.compressor(bytes(pending) + bytes(data))]
+    else:
+        parts = [pending, data]
+    compressed = sum(len(p) for p in parts)
+    compression = storage.compression.encode()
+    bio = storage.bio
+    chunk_start = bio.tell()
+    head = struct.pack("<QQQI", start, end, size, 0) + struct.pack("<I", len(compression)) + compression + struct.pack("<Q", compressed)
+    bio.write(struct.pack("<BQ", 0x06, len(head) + compressed))
+    bio.write(head)
+    for p in parts:
+        bio.write(p)
+    parts.clear()
+    pending.release()  # end the export of the pending buffer before that BytesIO is dropped
+    chunk_end = bio.tell()
+    positions: list[tuple[int, int]] = []
+    for cid, entries in index.items():
+        positions.append((cid, bio.tell()))
+        table = _index_table(entries)
+        bio.write(struct.pack("<BQHI", 0x07, 6 + len(table), cid, len(table)))
+        bio.write(table)
+    rec = BytesIO()
+    write_uint64(rec, start)
+    write_uint64(rec, end)
+    write_uint64(rec, chunk_start)
+    write_uint64(rec, chunk_end - chunk_start)
+    write_uint32(rec, len(positions) * 10)
+    for cid, position in positions:
+        write_uint16(rec, cid)
+        write_uint64(rec, position)
+    write_uint64(rec, bio.tell() - chunk_end)
+    write_string(rec, storage.compression)
+    write_uint64(rec, compressed)
+    write_uint64(rec, size)
+    storage.chunks.append(rec)
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+def _index_table(entries: list[Any]) -> bytes:
+    """A message index's (timestamp, offset) pairs as uint64s, from McapWriter's tuples and this module's arrays."""
+    parts = []
+    for entry in entries:
+        ts, offsets = entry
+        if isinstance(ts, np.ndarray):
+            parts.append(np.column_stack((ts, offsets)).astype("<u8").tobytes())
+        else:
+            parts.append(struct.pack("<QQ", ts, offsets))
+    return b"".join(parts)
+
+
+def _flush_pending_index(storage: Any) -> None:
+    """Turn this module's array entries in the pending chunk back into McapWriter's (timestamp, offset) tuples,
+    so that rosbags' own close_chunk (called by Writer.close) can write them."""
+    for cid, entries in storage.chunk.msgs.items():
+        flat: list[tuple[int, int]] = []
+        for entry in entries:
+            ts, offsets = entry
+            if isinstance(ts, np.ndarray):
+                flat.extend(zip(ts.tolist(), offsets.tolist()))
+            else:
+                flat.append((ts, offsets))
+        storage.chunk.msgs[cid] = flat
+
+
+__all__ = ["BagError", "BagReader", "BagWriter", "STORAGES", "TopicInfo", "qos_from_rclpy", "qos_profile", "typestore"]

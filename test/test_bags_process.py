@@ -1,0 +1,515 @@
+"""`robot-dynamics process` and what it is built on: the bulk CDR codec, the bulk bag writer, the batch pipeline.
+
+Input bags are written with rosbags' own serializer (bagutil), in both storage formats. The output is checked
+against the core's batch form, and message by message against the node's own per-message code
+(FeedforwardPipeline.evaluate + build_outputs, set up here independently of `process`): same numbers bit for bit,
+same skipped messages with the same reasons. The DDS comparison with the running node is in
+test_bags_replay_record.py.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bagutil import (
+    PANDA_JOINTS,
+    TWO_LINK,
+    TWO_LINK_JOINTS,
+    State,
+    cli_command,
+    jointstate_cdr,
+    panda_urdf,
+    png_size,
+    rclpy_messages,
+    read_topic,
+    topics_of,
+    trajectory_states,
+    typestore,
+    write_bag,
+)
+
+from robot_dynamics import load_model
+from robot_dynamics.bags import jointstate_cdr as jc
+from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
+from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_params_file
+from robot_dynamics.cli import main
+
+STORAGES = ("mcap", "sqlite3")
+NS = 1_000_000_000
+
+
+# ---------------------------------------------------------------------------------------------- the CDR codec
+CASES = [
+    ("", ["a", "bcd"], (2, 0, 2)),
+    ("base_link", [], (0, 0, 0)),
+    ("x", PANDA_JOINTS, (7, 7, 7)),
+    ("ü", ["jöint"], (1, 1, 0)),
+    ("abc", ["j1", "j22", "j333", "j4444"], (4, 4, 4)),
+]
+
+
+@pytest.mark.parametrize("frame_id,names,counts", CASES)
+def test_jointstate_encoding_is_byte_for_byte_rosbags_serializer(frame_id, names, counts):
+    ts = typestore()
+    rng = np.random.default_rng(1)
+    arrays = [rng.standard_normal((3, c)) for c in counts]
+    stamps = np.array([0, 1_500_000_001, -3])
+    rows = jc.encode_jointstates(stamps, names, **{k: a if a.shape[1] else None for k, a in zip(("position", "velocity", "effort"), arrays)},
+                                 frame_id=frame_id)
+    for i in range(3):
+        expected = jointstate_cdr(ts, State(int(stamps[i]), names, arrays[0][i], arrays[1][i], arrays[2][i], frame_id))
+        assert rows[i].tobytes() == expected
+
+
+def test_float64_multiarray_encoding_is_byte_for_byte_rosbags_serializer():
+    ts = typestore()
+    F = ts.types["std_msgs/msg/Float64MultiArray"]
+    L = ts.types["std_msgs/msg/MultiArrayLayout"]
+    D = ts.types["std_msgs/msg/MultiArrayDimension"]
+    data = np.random.default_rng(2).standard_normal((4, 9))
+    for dims, offset in (((), 0), ((jc.Dimension("rows", 3, 9), jc.Dimension("cols", 3, 3)), 5)):
+        rows = jc.encode_float64_multiarrays(data, dims, offset)
+        for i in range(4):
+            msg = F(layout=L(dim=[D(label=d.label, size=d.size, stride=d.stride) for d in dims], data_offset=offset), data=data[i])
+            assert rows[i].tobytes() == bytes(ts.serialize_cdr(msg, F.__msgtype__))
+            assert jc.decode_float64_multiarray(rows[i].tobytes()) == (list(dims), offset, pytest.approx(data[i], abs=0))
+
+
+def test_decoder_reads_fast_dds_bytes_with_garbage_padding_and_a_tail():
+    """rclpy/Fast DDS leaves padding uninitialised and may append bytes: neither is part of a layout."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    msgs = []
+    for i in range(5):
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = 10 + i, 7
+        m.header.frame_id = "ab"
+        m.name = ["a", "bcd"]
+        m.position = [1.0 + i, 2.0]
+        m.effort = [3.0, 4.0 * i]
+        msgs.append(serialize_message(m))
+    batch = jc.decode_jointstates(msgs)
+    assert not batch.errors and len(batch.groups) == 1
+    g = batch.groups[0]
+    assert g.layout.names == ("a", "bcd") and g.layout.frame_id == "ab"
+    assert g.stamp_ns.tolist() == [(10 + i) * NS + 7 for i in range(5)]
+    assert g.position[:, 0].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0] and g.velocity.shape == (5, 0)
+    assert g.effort[:, 1].tolist() == [0.0, 4.0, 8.0, 12.0, 16.0]
+
+
+def test_bulk_decoding_groups_layouts_and_reports_bad_messages_without_raising():
+    ts = typestore()
+    a = [jointstate_cdr(ts, State(i, ["j1", "j2"], [i, 1.0], [2.0, 3.0])) for i in range(6)]
+    swapped = jointstate_cdr(ts, State(100, ["j2", "j1"], [5.0, 6.0], [7.0, 8.0]))  # same size, other layout
+    longer = jointstate_cdr(ts, State(200, ["j1", "j2", "j3"], [1, 2, 3], [4, 5, 6]))
+    datas = [*a[:3], swapped, a[3][:-5], longer, b"\x00\x00\x00\x00" + a[4][4:], b"\x00\x01", a[5]]
+    batch = jc.decode_jointstates(datas)
+    assert set(batch.errors) == {4, 6, 7}
+    assert "truncated" in batch.errors[4] and "little-endian" in batch.errors[6] and "truncated" in batch.errors[7]
+    by_names = {g.layout.names: g for g in batch.groups}
+    assert by_names[("j1", "j2")].index.tolist() == [0, 1, 2, 8]
+    assert by_names[("j1", "j2")].position[:, 0].tolist() == [0.0, 1.0, 2.0, 5.0]
+    assert by_names[("j2", "j1")].index.tolist() == [3] and by_names[("j1", "j2", "j3")].index.tolist() == [5]
+
+
+def test_a_corrupt_count_is_an_error_not_an_allocation():
+    raw = bytearray(jointstate_cdr(typestore(), State(0, ["j1"], [1.0], [2.0])))
+    raw[20:24] = (2**31).to_bytes(4, "little")  # the name count (after the stamp and the empty frame_id)
+    with pytest.raises(jc.CdrError, match="claims"):
+        jc.parse_layout(bytes(raw))
+
+
+# ---------------------------------------------------------------------------------------------- the bulk bag writer
+def _five_topics(n: int, seed: int = 0):
+    """The node's five output topics for n messages: a function of a slice giving their `Encoded` batches."""
+    rng = np.random.default_rng(seed)
+    stamps = NS + np.arange(n) * 1_000_000
+    values = [rng.standard_normal((n, 7)) for _ in range(6)]
+
+    def batches(part: slice) -> list[jc.Encoded]:
+        column = jc.stamp_column(stamps[part])
+        return [jc.float64_multiarrays(values[0][part]),
+                jc.jointstates(column, PANDA_JOINTS, position=values[1][part], velocity=values[2][part], effort=values[3][part])] + [
+                jc.jointstates(column, PANDA_JOINTS, effort=v[part], frame_id="f") for v in (values[4], values[5], values[0])]
+
+    topics = [("/effort_commands", "std_msgs/msg/Float64MultiArray")] + [(f"/n/{t}", "sensor_msgs/msg/JointState") for t in ("torques", "a", "b", "c")]
+    return stamps, batches, topics
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_bulk_writes_are_the_same_files_as_rosbags_per_message_writes(tmp_path, storage):
+    """Blocks of uneven sizes, chunk boundaries inside blocks, a message after the blocks, one over 1 MiB."""
+    # rosbags' Writer.write per message is the reference: what it writes is what the bulk path must write.
+    stamps, batches, topics = _five_topics(3000)
+    big = np.zeros((1, (1 << 20) + 16), dtype=np.uint8)
+    big[0, :4] = (0, 1, 0, 0)
+    files = {}
+    for bulk in (True, False):
+        path = tmp_path / str(bulk) / "bag"  # the same directory name: metadata.yaml names the storage file
+        path.parent.mkdir()
+        with BagWriter(path, storage, bulk=bulk) as writer:
+            assert writer.bulk == (f"{storage}-bulk" if bulk else "per-message")
+            connections = [writer.add_topic(name, msgtype) for name, msgtype in topics]
+            for a, b in ((0, 7), (7, 1000), (1000, 1001), (1001, 2000), (2000, 3000)):  # the record buffer is reused
+                writer.write_block(connections, stamps[a:b], batches(slice(a, b)))
+            writer.write_block(connections[:1], stamps[-1:], [big])  # raw rows, one message over 1 MiB
+            writer.write(connections[2], int(stamps[-1]), batches(slice(0, 1))[2].rows()[0].tobytes())
+        files[bulk] = {f.name: f.read_bytes() for f in sorted(path.iterdir())}
+    assert files[True] == files[False]
+    assert topics_of(tmp_path / "True" / "bag")["/n/a"] == ("sensor_msgs/msg/JointState", 3001)
+
+
+# ---------------------------------------------------------------------------------------------- process against the core
+def _process(tmp_path: Path, bag: Path, name: str = "out", **kwargs) -> tuple[Path, object]:
+    node_keys = {"model", "params", "base_link", "tip_link", "acceleration_source", "cutoff_hz", "mass_matrix", "clamp", "node"}
+    node = NodeOptions(**{k: v for k, v in kwargs.items() if k in node_keys})
+    options = ProcessOptions(bag=bag, output=tmp_path / name, progress=False, **{k: v for k, v in kwargs.items() if k not in node_keys})
+    with open(os.devnull, "w") as quiet:
+        report = process(options, node, stream=quiet)
+    return tmp_path / name, report
+
+
+def _efforts(path: Path, topic: str) -> np.ndarray:
+    from sensor_msgs.msg import JointState
+
+    return np.array([np.asarray(m.effort) for _, m in rclpy_messages(path, topic, JointState)])
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_process_equals_the_core_batch_form_for_the_two_link_arm(tmp_path, storage):
+    states = trajectory_states(TWO_LINK_JOINTS, 300)
+    bag = write_bag(tmp_path / "in", states, storage)
+    out, report = _process(tmp_path, bag, model=str(TWO_LINK), batch_size=128, storage=storage)  # several batches
+    assert report.processed == 300 and report.skipped == 0 and report.storage == storage
+    model = load_model(TWO_LINK)
+    q, qd, qdd = (np.array([getattr(s, f) for s in states], dtype=float) for f in ("position", "velocity", "effort"))
+    terms = model.inverse_dynamics(q, qd, qdd)
+    assert set(topics_of(out)) == {"/effort_commands", "/inverse_dynamics/torques", "/inverse_dynamics/inertia",
+                                   "/inverse_dynamics/coriolis", "/inverse_dynamics/gravity"}
+    for name in ("inertia", "coriolis", "gravity"):
+        assert np.array_equal(_efforts(out, f"/inverse_dynamics/{name}"), getattr(terms, name))
+    assert np.array_equal(_efforts(out, "/inverse_dynamics/torques"), terms.total)  # no effort limits in the DH file
+    assert [t for t, _ in read_topic(out, "/effort_commands")] == [s.stamp_ns for s in states]  # logged at the input's time
+
+
+# ---------------------------------------------------------------------------------------------- process against the node's code
+def _reference_pipeline(model_path: str, tip: str | None, joints: list[str], runtime: dict):
+    """The node's pipeline built directly (not through `process`)."""
+    from robot_dynamics.ros.conversions import FeedforwardPipeline
+    from robot_dynamics.ros.parameters import RuntimeConfig, apply_to_model
+
+    model = load_model(model_path, tip_link=tip) if tip else load_model(model_path)
+    config = RuntimeConfig.from_values(runtime)
+    apply_to_model(model, config)
+    return FeedforwardPipeline(model, joints, config.settings())
+
+
+def _messy_panda_states(n: int) -> list[State]:
+    """Panda states with the fingers added and the names shuffled, and one bad message of each kind."""
+    base = trajectory_states(PANDA_JOINTS, n, rate_hz=500.0, seed=3)
+    order = [3, 0, 8, 6, 1, 5, 7, 2, 4]  # 9 names: 7 arm joints and 2 fingers, in no particular order
+    names = PANDA_JOINTS + ["panda_finger_joint1", "panda_finger_joint2"]
+    out = []
+    for s in base:
+        full = [np.append(np.asarray(a, dtype=float), [0.01, 0.01]) for a in (s.position, s.velocity, s.effort)]
+        out.append(State(s.stamp_ns, [names[k] for k in order], *(a[order] for a in full), frame_id="panda_link0"))
+    bad = out[10]
+    out[10] = State(bad.stamp_ns, bad.names, np.where(np.arange(9) == 1, np.nan, bad.position), bad.velocity, bad.effort, bad.frame_id)
+    arm = [k for k, name in enumerate(out[20].names) if not name.startswith("panda_finger")]
+    out[20] = State(out[20].stamp_ns, [out[20].names[k] for k in arm], *(np.asarray(a)[arm] for a in (out[20].position, out[20].velocity, out[20].effort)),
+                    frame_id="other_frame")  # no fingers, another frame_id: fine
+    for k in range(15, 19):  # large q̈: clamped to the effort limits when q̈ comes from the message
+        out[k] = State(out[k].stamp_ns, out[k].names, out[k].position, out[k].velocity, 200.0 * np.asarray(out[k].effort), out[k].frame_id)
+    out[30] = State(out[30].stamp_ns, out[30].names[1:], out[30].position[1:], out[30].velocity[1:], out[30].effort[1:])  # a joint missing
+    out[40] = State(out[40].stamp_ns, out[40].names, out[40].position, out[40].velocity[:3], out[40].effort)  # wrong length
+    out[50] = State(out[50].stamp_ns, out[50].names, out[50].position, out[50].velocity, out[50].effort[:4])  # wrong length if effort = q̈
+    out[60] = State(out[59].stamp_ns - 1_000_000, out[60].names, out[60].position, out[60].velocity, out[60].effort,
+                    log_ns=out[60].stamp_ns)  # a stamp that goes back
+    out[70] = State(out[70].stamp_ns, out[70].names, out[70].position, np.full(9, 1e200), out[70].effort)  # overflow
+    dup = list(out[80].names)
+    dup[-1] = dup[0]
+    out[80] = State(out[80].stamp_ns, dup, out[80].position, out[80].velocity, out[80].effort)
+    out[90] = State(out[90].stamp_ns, [], [], [], [])
+    out[95] = State(out[95].stamp_ns, [], [], [], [], raw=b"\x00\x01\x00\x00\x01")  # not a JointState
+    return out
+
+
+def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from robot_dynamics.bags.jointstate_cdr import CdrError, decode_jointstate
+    from robot_dynamics.ros import conversions as conv
+
+    joints = list(reversed(PANDA_JOINTS))
+    runtime = {"acceleration_source": source, "differentiation.cutoff_frequency": 30.0, "friction.viscous": [0.2],
+               "friction.coulomb": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7], "wrench.force": [1.0, -2.0, 3.0], "wrench.torque": [0.1, 0.0, 0.0],
+               "payload.mass": 0.5, "payload.com": [0.0, 0.0, 0.05]}
+    params = tmp_path / "params.yaml"
+    lines = ["/**:", "  ros__parameters:", f"    model_file: {panda_urdf()}", "    tip_link: panda_hand", f"    joints: {joints}",
+             "    publish_mass_matrix: true"] + [f"    {k}: {v!r}" if isinstance(v, str) else f"    {k}: {v}" for k, v in runtime.items()]
+    params.write_text("\n".join(lines) + "\n")
+    states = _messy_panda_states(120)
+    bag = write_bag(tmp_path / "in", states, storage)
+    out, report = _process(tmp_path, bag, params=params, batch_size=37)  # batch edges everywhere
+
+    pipeline = _reference_pipeline(str(panda_urdf()), "panda_hand", joints, runtime)
+    expected, reasons = [], Counter()
+    for log_ns, data in read_topic(bag, "/joint_states"):
+        try:
+            decode_jointstate(data)
+            msg = deserialize_message(data, JointState)
+        except (CdrError, Exception):  # noqa: BLE001 - the undecodable message
+            reasons["undecodable"] += 1
+            continue
+        result = pipeline.evaluate(msg)
+        if isinstance(result, conv.Rejection):
+            reasons[result.reason.value] += 1
+            continue
+        expected.append((log_ns, conv.build_outputs(result, pipeline.joint_names, pipeline.mass_matrix(result))))
+    assert dict(report_counts(report)) == dict(reasons)
+    assert reasons["missing_joint"] == 1 and reasons["non_finite_result"] == 1 and reasons["undecodable"] == 1
+    if source == "message":
+        assert report.clamped_messages >= 4
+    if source == "differentiate":
+        assert reasons["stamp_backwards"] == 1
+    assert report.processed == len(expected) and report.processed > 100
+
+    topic = {"effort_commands": "/effort_commands", "torques": "/inverse_dynamics/torques", "mass_matrix": "/inverse_dynamics/mass_matrix",
+             **{t: f"/inverse_dynamics/{t}" for t in ("inertia", "coriolis", "gravity", "friction", "external")}}
+    got = {name: rclpy_messages(out, t, Float64MultiArray if name in ("effort_commands", "mass_matrix") else JointState) for name, t in topic.items()}
+    for i, (log_ns, ref) in enumerate(expected):
+        assert got["effort_commands"][i][0] == log_ns
+        assert got["effort_commands"][i][1] == ref.effort_commands
+        assert got["torques"][i][1] == ref.torques
+        assert got["mass_matrix"][i][1] == ref.mass_matrix
+        for name, msg in ref.terms.items():
+            assert got[name][i][1] == msg, (i, name)
+    assert all(len(v) == len(expected) for v in got.values())
+
+
+def report_counts(report) -> Counter:
+    counts = Counter()
+    for part in filter(None, report.skipped_summary.split("; ")):
+        reason, n = part.split(" ")[:2]
+        counts[reason] = int(n)
+    return counts
+
+
+@pytest.mark.parametrize("storage,source", [("mcap", "message"), ("sqlite3", "differentiate"), ("mcap", "zero")])
+def test_process_gives_the_nodes_messages_and_skips_what_the_node_rejects(tmp_path, storage, source):
+    """Friction, wrench, payload, mass matrix, a `joints` order, clamping, fingers and shuffled names, bad messages."""
+    _compare_with_node(tmp_path, storage, source)
+
+
+def test_the_batch_differentiator_is_the_nodes_bit_for_bit():
+    from robot_dynamics.bags.batch import BatchDifferentiator
+    from robot_dynamics.ros.conversions import Rejection, VelocityDifferentiator
+
+    rng = np.random.default_rng(5)
+    stamps = np.cumsum(rng.integers(200_000, 3_000_000, 500)).astype(np.int64)
+    stamps[[100, 101, 300]] = stamps[[99, 99, 250]]  # equal and backwards stamps
+    qd = rng.standard_normal((500, 7))
+    node, batch = VelocityDifferentiator(17.0), BatchDifferentiator(17.0, 7)
+    got, rejected = [], {}
+    for a, b in ((0, 1), (1, 100), (100, 101), (101, 333), (333, 500)):  # the state carries across batches
+        values, rej = batch.update(stamps[a:b], qd[a:b])
+        got.extend(values)
+        rejected.update({a + k: r for k, r in rej.items()})
+    for i in range(500):
+        expected = node.update(int(stamps[i]), qd[i])
+        if isinstance(expected, Rejection):
+            assert rejected[i] == expected
+        else:
+            assert i not in rejected and np.array_equal(got[i], expected), i
+    assert sorted(rejected) == [100, 101, 300]
+
+
+# ---------------------------------------------------------------------------------------------- outputs: CSV, plot, progress
+def test_csv_and_plot_of_the_processed_messages(tmp_path):
+    states = trajectory_states(TWO_LINK_JOINTS, 200)
+    states[5] = State(states[5].stamp_ns, ["joint1"], [0.0], [0.0], [0.0])  # skipped: not a row
+    bag = write_bag(tmp_path / "in", states, "mcap")
+    out, report = _process(tmp_path, bag, model=str(TWO_LINK), csv=tmp_path / "terms.csv", plot=tmp_path / "terms.png")
+    lines = (tmp_path / "terms.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:3] == ["bag_time_ns", "stamp_ns", "t"] and "gravity.joint2" in header and "effort_command.joint1" in header
+    assert len(lines) == 1 + 199 == 1 + report.processed
+    table = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
+    gravity = _efforts(out, "/inverse_dynamics/gravity")
+    assert np.array_equal(table[:, [header.index("gravity.joint1"), header.index("gravity.joint2")]], gravity)
+    assert table[0, 2] == 0.0 and table[-1, 2] == pytest.approx(1.99)
+    assert png_size(tmp_path / "terms.png") == (800, 2 * 260)  # plots.PANEL_SIZE (8 x 2.6 in per joint) at 100 dpi
+    assert not list(tmp_path.glob(".*incomplete"))
+
+
+def test_progress_bar_and_report_on_the_command_line(tmp_path, capsys):
+    bag = write_bag(tmp_path / "in", trajectory_states(TWO_LINK_JOINTS, 50), "sqlite3")
+    assert main(["process", str(bag), "--model", str(TWO_LINK), "-o", str(tmp_path / "out"), "--progress", "--batch-size", "20"]) == 0
+    captured = capsys.readouterr()
+    assert "\r[" in captured.err and "100.0%" in captured.err and "50/50 messages" in captured.err
+    assert "processed 50 of 50 messages on /joint_states" in captured.out
+
+
+def test_read_params_file_applies_sections_as_rcl_does(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    a: 1\n    payload: {mass: 2.0, com: [0, 0, 1]}\n"
+                    "other:\n  ros__parameters:\n    a: 5\n/ns/inverse_dynamics:\n  ros__parameters:\n    a: 3\n")
+    assert read_params_file(path, "/ns/inverse_dynamics") == {"a": 3, "payload.mass": 2.0, "payload.com": [0, 0, 1]}
+    assert read_params_file(path, "/inverse_dynamics")["a"] == 1
+
+
+# ---------------------------------------------------------------------------------------------- bad input
+def _error(capsys, *args: str) -> str:
+    code = main(list(args))
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith("robot-dynamics process: error: ")
+    return err
+
+
+@pytest.fixture
+def good_bag(tmp_path) -> Path:
+    return write_bag(tmp_path / "good", trajectory_states(TWO_LINK_JOINTS, 40), "mcap",
+                     other_topics={"/effort": "std_msgs/msg/Float64MultiArray"})
+
+
+def test_missing_and_broken_bags_are_one_line_errors(tmp_path, capsys, good_bag):
+    out = str(tmp_path / "out")
+    args = ("--model", str(TWO_LINK), "-o", out)
+    assert "no such bag" in _error(capsys, "process", str(tmp_path / "nope"), *args)
+    (tmp_path / "empty").mkdir()
+    assert "no metadata.yaml" in _error(capsys, "process", str(tmp_path / "empty"), *args)
+    truncated = tmp_path / "truncated"
+    shutil.copytree(good_bag, truncated)
+    (mcap,) = truncated.glob("*.mcap")
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    assert "cannot read bag" in _error(capsys, "process", str(truncated), *args)
+    corrupt = write_bag(tmp_path / "corrupt", trajectory_states(TWO_LINK_JOINTS, 40), "sqlite3")
+    (db,) = corrupt.glob("*.db3")
+    data = bytearray(db.read_bytes())
+    data[100:4000] = os.urandom(3900)
+    db.write_bytes(bytes(data))
+    assert "cannot read bag" in _error(capsys, "process", str(corrupt), *args)
+    assert not Path(out).exists() and not list(tmp_path.glob(".*incomplete"))
+
+
+def test_a_missing_topic_lists_the_topics_there_are(tmp_path, capsys, good_bag):
+    err = _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "--topic", "/states", "-o", str(tmp_path / "o"))
+    assert "topic /states is not in" in err and "/joint_states (sensor_msgs/msg/JointState, 40 messages)" in err and "/effort" in err
+    err = _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "--topic", "/effort", "-o", str(tmp_path / "o"))
+    assert "is std_msgs/msg/Float64MultiArray, not sensor_msgs/msg/JointState" in err
+
+
+def test_joints_that_do_not_match_the_model_everywhere_are_an_error_and_no_output(tmp_path, capsys, good_bag):
+    err = _error(capsys, "process", str(good_bag), "--model", str(panda_urdf()), "--tip-link", "panda_hand", "-o", str(tmp_path / "o"))
+    assert "none of the 40 messages" in err and "missing_joint 40" in err and "panda_joint1" in err
+    assert not (tmp_path / "o").exists() and not list(tmp_path.glob(".*incomplete"))
+
+
+def test_an_existing_output_or_a_bad_model_is_an_error(tmp_path, capsys, good_bag):
+    (tmp_path / "o").mkdir()
+    assert "exists already" in _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "-o", str(tmp_path / "o"))
+    assert "no such file" in _error(capsys, "process", str(good_bag), "--model", str(tmp_path / "x.urdf"), "-o", str(tmp_path / "p"))
+    assert "no model" in _error(capsys, "process", str(good_bag), "-o", str(tmp_path / "p"))
+
+
+def test_reader_errors_are_bag_errors_also_halfway(tmp_path):
+    bag = write_bag(tmp_path / "b", trajectory_states(TWO_LINK_JOINTS, 3000), "mcap")
+    (mcap,) = bag.glob("*.mcap")
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = b"\xff" * 64  # inside a chunk: the index still opens
+    mcap.write_bytes(bytes(data))
+    with BagReader(bag) as reader, pytest.raises(BagError, match="cannot read bag"):
+        for _ in reader.messages(reader.connections("/joint_states")):
+            pass
+
+
+# ---------------------------------------------------------------------------------------------- Ctrl-C
+def _wait_for(condition, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope="module")
+def long_bag(tmp_path_factory) -> Path:
+    from robot_dynamics.bags.bagfile import BagWriter as Writer
+
+    # Made with our encoder for speed; its equality with rosbags' serializer is tested above.
+    path = tmp_path_factory.mktemp("long") / "bag"
+    n = 40_000
+    t = np.arange(n) / 1000.0
+    stamps = NS + (t * 1e9).astype(np.int64)
+    q = np.column_stack([np.sin(t), np.cos(t)])
+    with Writer(path, "mcap") as w:
+        c = w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        w.write_block([c], stamps, [jc.encode_jointstates(stamps, TWO_LINK_JOINTS, position=q, velocity=q, effort=q)])
+    return path
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_during_process_leaves_a_finished_bag_of_what_was_done(tmp_path, long_bag, sig):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: any(tmp_path.glob(".out.*.incomplete/out/*.mcap")) or proc.poll() is not None)
+        time.sleep(0.3)  # some batches in
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted: processed" in stdout and "stopping after this batch" in stderr
+    counts = {name: n for name, (_, n) in topics_of(out).items()}
+    n = counts["/effort_commands"]
+    assert 0 < n < 40_000 and set(counts.values()) == {n}
+    assert len(read_topic(out, "/inverse_dynamics/gravity")) == n  # every message readable
+    assert not list(tmp_path.glob(".*incomplete"))
+
+
+def test_a_second_ctrl_c_leaves_a_finished_bag_or_none(tmp_path, long_bag):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: any(tmp_path.glob(".out.*.incomplete/out/*.mcap")) or proc.poll() is not None)
+        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    if out.exists():
+        counts = {n for _, n in topics_of(out).values()}
+        assert len(counts) == 1
+    assert not list(tmp_path.glob(".*incomplete"))
+
+
+def test_output_topics_are_resolved_for_the_node_name(tmp_path, capsys):
+    from robot_dynamics.bags.process import resolve_topic
+
+    assert resolve_topic("effort_commands", "/arm/inverse_dynamics") == "/arm/effort_commands"
+    assert resolve_topic("~/gravity", "inverse_dynamics") == "/inverse_dynamics/gravity"
+    bag = write_bag(tmp_path / "in", trajectory_states(TWO_LINK_JOINTS, 5), "mcap")
+    params = tmp_path / "p.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    publish_mass_matrix: true\n    gravity: [0.0, 0.0, -9.81]\n"
+                      "    friction:\n      viscous: [0.1]\n    typo_parameter: 1\n")
+    assert main(["process", str(bag), "--params", str(params), "--node", "arm/inverse_dynamics", "-o", str(tmp_path / "out")]) == 0
+    assert "unknown parameter(s) ignored: typo_parameter" in capsys.readouterr().err
+    assert set(topics_of(tmp_path / "out")) == {"/arm/effort_commands", *(f"/arm/inverse_dynamics/{t}" for t in
+                                                ("torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix"))}
