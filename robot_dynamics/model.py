@@ -466,7 +466,10 @@ def _per_joint(value: ArrayLike, n: int, name: str) -> Vector:
 
 def inertia_tensor(value: ArrayLike, name: str) -> Matrix:
     """A 3x3 tensor, or URDF's six (ixx, ixy, ixz, iyy, iyz, izz) — the tensor's own elements, signs as written."""
-    v = np.array(value, dtype=float)
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be six numbers (ixx, ixy, ixz, iyy, iyz, izz) or a 3x3 matrix, got {value!r}") from None
     if v.shape == (6,):
         ixx, ixy, ixz, iyy, iyz, izz = v
         v = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])

@@ -138,6 +138,7 @@ def test_bad_states_are_refused_with_a_state_error(arm, state, message):
         (lambda m: m.set_payload(-1.0), "negative mass"),
         (lambda m: m.set_payload(1.0, [0, 0, 0], [1, 0, 0, 1, 0, 3]), "triangle inequality"),
         (lambda m: m.set_payload("x"), "payload.mass must be a number"),
+        (lambda m: m.set_payload(1.0, inertia=["a", 0, 0, 1, 0, 1]), "payload.inertia must be six numbers"),
         (lambda m: m.set_friction(viscous=[1, 2, 3]), "friction.viscous must be a list of 2 numbers"),
         (lambda m: m.set_friction(coulomb=-1), "friction coefficients must be ≥ 0"),
         (lambda m: m.set_friction(smoothing=0), "smoothing must be > 0"),

@@ -484,20 +484,19 @@ class Outputs:
 
 
 def _run_batches(reader: BagReader, connections: Sequence[Any], evaluator: BatchEvaluator, outputs: Outputs,
-                 options: ProcessOptions, total: int, report: Report) -> None:
+                 options: ProcessOptions, total: int, report: Report, stop: GracefulStop) -> None:
     """Read, evaluate and write batch by batch until the end of the topic or a stop request."""
     progress = Progress(total, sys.stderr.isatty() if options.progress is None else options.progress)
-    with GracefulStop("stopping after this batch (Ctrl-C again to abandon the output)") as stop:
-        with closing(batches(reader, connections, options.batch_size)) as incoming:
-            for batch in incoming:
-                result = evaluator.evaluate(decode_jointstates(batch.datas))
-                outputs.add(result, batch.log_ns)
-                report.read += len(batch.datas)
-                report.processed += result.count
-                progress.update(len(batch.datas))
-                if stop.requested:
-                    report.interrupted = True
-                    break
+    with closing(batches(reader, connections, options.batch_size)) as incoming:
+        for batch in incoming:
+            result = evaluator.evaluate(decode_jointstates(batch.datas))
+            outputs.add(result, batch.log_ns)
+            report.read += len(batch.datas)
+            report.processed += result.count
+            progress.update(len(batch.datas))
+            if stop.requested:
+                report.interrupted = True
+                break
     progress.finish()
     report.skipped, report.skipped_summary = evaluator.skipped.total, evaluator.skipped.summary()
     report.clamped_messages = evaluator.clamped_messages
@@ -516,7 +515,9 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
     topics = output_topics(node.node, evaluator.published_terms, setup.publish_mass_matrix)
     report = Report(topics=[t.name for t in topics])
     t0 = time.perf_counter()
-    with BagReader(options.bag) as reader:
+    # The handlers go in before the staged output exists: a Ctrl-C while it is being created must not leave it behind.
+    stop = GracefulStop("stopping after this batch (Ctrl-C again to abandon the output)")
+    with stop, BagReader(options.bag) as reader:
         connections = reader.connections(options.topic, JOINT_STATE)
         total = sum(c.msgcount for c in connections)
         if total == 0:
@@ -531,7 +532,7 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
                 qos = [qos_profile(depth=setup.output_depth, reliability=setup.output_reliability)]
                 outputs = Outputs(writer, [writer.add_topic(t.name, t.msgtype, qos=qos) for t in topics], topics, joint_names, csv,
                                   PlotData() if options.plot is not None else None)
-                _run_batches(reader, connections, evaluator, outputs, options, total, report)
+                _run_batches(reader, connections, evaluator, outputs, options, total, report, stop)
                 report.written = writer.count
             staged.commit()
             if csv is not None:

@@ -14,6 +14,9 @@
     # URDF <limit effort>: 87 N·m on joints 1-4, 12 N·m on joints 5-7.
     clamp_to_effort_limits: true
     publish_mass_matrix: false
+    # rclpy.experimental.EventsExecutor, driven by a spin_once loop: ~40 % less CPU per message than rclpy's
+    # default executor, which could not keep 1 kHz here (README, benchmarks). single_threaded: the default one.
+    executor: events
     qos:
       input:
         depth: 10

@@ -12,6 +12,9 @@
     # The DH file has no effort limits: clamping changes nothing here, but it is on for any model that has them.
     clamp_to_effort_limits: true
     publish_mass_matrix: false
+    # rclpy.experimental.EventsExecutor, driven by a spin_once loop: ~40 % less CPU per message than rclpy's
+    # default executor, which could not keep 1 kHz here (README, benchmarks). single_threaded: the default one.
+    executor: events
     qos:
       input:
         depth: 10
