@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_model  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -129,7 +130,7 @@ def main() -> int:
     node = NodeOptions(model=str(panda), tip_link="panda_hand")
     print(f"bench/process.py: {args.messages} JointStates of the 7-DoF Panda (panda_hand tip), acceleration_source message, "
           f"clamping on; output: effort_commands, torques, inertia, coriolis, gravity")
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; Python {platform.python_version()}, "
+    print(f"machine: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}, "
           f"numpy {np.__version__}, numba {numba.__version__} ({numba.get_num_threads()} threads)")
     storages = ("mcap", "sqlite3") if args.storage == "both" else (args.storage,)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_process_"))

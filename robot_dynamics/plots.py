@@ -31,9 +31,9 @@ def plot_terms(
     fig, axes = plt.subplots(n, 1, figsize=(PANEL_SIZE[0], PANEL_SIZE[1] * n), sharex=True, squeeze=False)
     for k, ax in enumerate(axes[:, 0]):
         ax.plot(t, terms.total[:, k], color="black", lw=1.8, label="τ (total)")
-        ax.plot(t, terms.inertia[:, k], lw=1.2, label="inertia D(q)q̈")
-        ax.plot(t, terms.coriolis[:, k], lw=1.2, label="Coriolis/centrifugal h(q,q̇)")
-        ax.plot(t, terms.gravity[:, k], lw=1.2, label="gravity C(q)")
+        ax.plot(t, terms.inertia[:, k], lw=1.2, label=r"inertia $D(q)\ddot{q}$")
+        ax.plot(t, terms.coriolis[:, k], lw=1.2, label=r"Coriolis/centrifugal $h(q,\dot{q})$")
+        ax.plot(t, terms.gravity[:, k], lw=1.2, label=r"gravity $C(q)$")
         for name, values in (("friction", terms.friction), ("external Jᵀw", terms.external)):
             if np.any(values[:, k]):
                 ax.plot(t, values[:, k], lw=1.0, ls="--", label=name)
