@@ -22,6 +22,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from robot_dynamics.bags.session import tool_node
 from robot_dynamics.bags.signals import GracefulStop
 
 NODE_NAME = "robot_dynamics_inspect"
@@ -153,52 +154,35 @@ class Inspector:
 
 def inspect(namespace: str, *, refresh_hz: float = 4.0, once: bool = False, timeout: float | None = None, stream: IO[str] | None = None) -> int:
     """Run the view until Ctrl-C (or the first complete table with `once`); the exit code."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
     stream = sys.stdout if stream is None else stream
     tty = stream.isatty()
-    with GracefulStop() as stop:
-        context = rclpy.Context()
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = executor = None
-        try:
-            node = rclpy.create_node(NODE_NAME, context=context)
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(node)
-            inspector = Inspector(node, namespace)
-            t0 = time.monotonic()
-            next_draw = t0
-            first_complete: float | None = None
-            while not stop.requested:
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-                now = time.monotonic()
-                latest = inspector.latest
-                complete = now >= next_draw and latest.complete  # the stamp search only when a draw is due
-                if complete and first_complete is None:
-                    first_complete = now
-                # --once waits a moment for the rate to mean something (a few arrivals, or a second of none).
-                settled = not once or (first_complete is not None and (len(latest.arrivals) >= ONCE_ARRIVALS or now - first_complete >= 1.0))
-                if complete and settled:
-                    table = render(latest, inspector.namespace)
-                    stream.write((CLEAR + table + "\n") if tty else (table + "\n\n"))
-                    stream.flush()
-                    next_draw = now + 1.0 / refresh_hz
-                    if once:
-                        return 0
-                if timeout is not None and first_complete is None and now - t0 > timeout and not latest.complete:
-                    missing = [f"{inspector.namespace.rstrip('/')}/{t}" for t in latest.missing()] or ["one stamp on every term topic"]
-                    print(f"robot-dynamics inspect: error: nothing on {', '.join(missing)} within {timeout:g} s "
-                          "(is the node running, in this ROS_DOMAIN_ID, under that namespace?)", file=sys.stderr)
-                    return EXIT_TIMEOUT
-            return 0
-        finally:
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            context.try_shutdown()
+    with GracefulStop() as stop, tool_node(NODE_NAME) as (node, executor):
+        inspector = Inspector(node, namespace)
+        t0 = time.monotonic()
+        next_draw = t0
+        first_complete: float | None = None
+        while not stop.requested:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            now = time.monotonic()
+            latest = inspector.latest
+            complete = now >= next_draw and latest.complete  # the stamp search only when a draw is due
+            if complete and first_complete is None:
+                first_complete = now
+            # --once waits a moment for the rate to mean something (a few arrivals, or a second of none).
+            settled = not once or (first_complete is not None and (len(latest.arrivals) >= ONCE_ARRIVALS or now - first_complete >= 1.0))
+            if complete and settled:
+                table = render(latest, inspector.namespace)
+                stream.write((CLEAR + table + "\n") if tty else (table + "\n\n"))
+                stream.flush()
+                next_draw = now + 1.0 / refresh_hz
+                if once:
+                    return 0
+            if timeout is not None and first_complete is None and now - t0 > timeout and not latest.complete:
+                missing = [f"{inspector.namespace.rstrip('/')}/{t}" for t in latest.missing()] or ["one stamp on every term topic"]
+                print(f"robot-dynamics inspect: error: nothing on {', '.join(missing)} within {timeout:g} s "
+                      "(is the node running, in this ROS_DOMAIN_ID, under that namespace?)", file=sys.stderr)
+                return EXIT_TIMEOUT
+        return 0
 
 
 def run(args: Any) -> int:

@@ -20,6 +20,7 @@ from typing import Any
 
 from robot_dynamics.bags.bagfile import BagError, BagWriter, qos_from_rclpy
 from robot_dynamics.bags.replay import message_class
+from robot_dynamics.bags.session import tool_node
 from robot_dynamics.bags.signals import GracefulStop
 
 NODE_NAME = "robot_dynamics_record"
@@ -140,44 +141,27 @@ def _drain(executor: Any, recorder: Recorder) -> None:
 
 def record(options: RecordOptions, stream: Any = None) -> RecordReport:
     """Record until a stop signal (or --duration); the bag is closed before this returns."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
     stream = sys.stdout if stream is None else stream
     if not options.topics and not options.all_topics:
         raise BagError("nothing to record: name the topics, or give --all")
     report = RecordReport()
-    with GracefulStop() as stop:
-        context = rclpy.Context()
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = executor = None
-        try:
-            with BagWriter(options.output, options.storage, bulk=False) as writer:
-                node = rclpy.create_node(NODE_NAME, context=context)
-                executor = SingleThreadedExecutor(context=context)
-                executor.add_node(node)
-                recorder = Recorder(node, writer, options)
-                t0 = time.monotonic()
-                end = t0 + options.duration if options.duration else float("inf")
-                next_look = t0
-                print(f"record: writing {options.output} ({options.storage}); Ctrl-C stops", file=sys.stderr, flush=True)
-                while not stop.requested and time.monotonic() < end:
-                    if time.monotonic() >= next_look:
-                        recorder.discover()
-                        next_look = time.monotonic() + DISCOVERY_PERIOD
-                    executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-                _drain(executor, recorder)
-                for entry in recorder.recorded.values():
-                    node.destroy_subscription(entry.subscription)
-                report.topics = {topic: entry.count for topic, entry in recorder.recorded.items()}
-                report.seconds = time.monotonic() - t0
-        finally:
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            context.try_shutdown()
+    with GracefulStop() as stop, tool_node(NODE_NAME) as (node, executor), \
+            BagWriter(options.output, options.storage, bulk=False) as writer:
+        recorder = Recorder(node, writer, options)
+        t0 = time.monotonic()
+        end = t0 + options.duration if options.duration else float("inf")
+        next_look = t0
+        print(f"record: writing {options.output} ({options.storage}); Ctrl-C stops", file=sys.stderr, flush=True)
+        while not stop.requested and time.monotonic() < end:
+            if time.monotonic() >= next_look:
+                recorder.discover()
+                next_look = time.monotonic() + DISCOVERY_PERIOD
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        _drain(executor, recorder)
+        for entry in recorder.recorded.values():
+            node.destroy_subscription(entry.subscription)
+        report.topics = {topic: entry.count for topic, entry in recorder.recorded.items()}
+        report.seconds = time.monotonic() - t0
     counts = ", ".join(f"{topic} {n}" for topic, n in sorted(report.topics.items())) or "no topics"
     print(f"record: wrote {report.total} messages to {options.output} in {report.seconds:.1f} s ({counts})", file=stream, flush=True)
     return report

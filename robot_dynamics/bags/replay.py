@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from robot_dynamics.bags.bagfile import BagError, BagReader
+from robot_dynamics.bags.session import tool_node
 from robot_dynamics.bags.signals import GracefulStop
 
 DEFAULT_TOPIC = "/joint_states"
@@ -29,6 +30,7 @@ WAIT_POLL = 0.05  # s between checks for subscribers
 # A publisher sees a subscriber before that subscriber has matched the publisher back; a reliable message written in
 # between is lost. Wait this long after the last subscriber appeared (seen here: the first message lost otherwise).
 MATCH_SETTLE = 0.3  # s
+ACK_TIMEOUT = 2.0  # s: how long the last messages may take to be acknowledged before the player gives up
 _NS = 1_000_000_000
 
 
@@ -146,6 +148,16 @@ class Player:
             stop.wait(WAIT_POLL)
         return False
 
+    def wait_for_acks(self) -> None:
+        """Until reliable subscribers have acknowledged everything published (at most ACK_TIMEOUT per topic).
+
+        Without this the last messages are lost now and then: the process ends while they are still in flight.
+        """
+        from rclpy.duration import Duration
+
+        for publisher in self.by_topic.values():
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+
     def play(self, stop: GracefulStop, report: ReplayReport) -> None:
         timeline = Timeline(self.start_ns, self.options.rate)
         for connection, log_ns, data in self.reader.messages(self.connections, self.start_ns):
@@ -169,37 +181,26 @@ class Player:
 
 def replay(options: ReplayOptions, stream: Any = None) -> ReplayReport:
     """Run `replay` until the end of the bag (or forever with loop), or a stop signal."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     stream = sys.stdout if stream is None else stream
     report = ReplayReport()
-    with BagReader(options.bag) as reader, GracefulStop() as stop:
-        context = rclpy.Context()
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = None
-        try:
-            node = rclpy.create_node(NODE_NAME, context=context)
-            player = Player(node, reader, options)
-            if options.wait_for_subscribers > 0 and not player.wait_for_subscribers(stop) and not stop.requested:
-                missing = [t for t, p in player.by_topic.items() if p.get_subscription_count() == 0]
-                print(f"replay: no subscriber on {', '.join(missing)} after {options.wait_for_subscribers:g} s; starting anyway",
-                      file=sys.stderr)
-            if options.delay > 0:
-                stop.wait(options.delay)
-            t0 = time.monotonic()
-            while not stop.requested:
-                before = report.published
-                player.play(stop, report)
-                report.loops += 1
-                if not options.loop or report.published == before:  # an empty pass would loop without end
-                    break
-            report.seconds = time.monotonic() - t0
-            report.stopped = stop.requested
-        finally:
-            if node is not None:
-                node.destroy_node()
-            context.try_shutdown()
+    with BagReader(options.bag) as reader, GracefulStop() as stop, tool_node(NODE_NAME, spin=False) as (node, _):
+        player = Player(node, reader, options)
+        if options.wait_for_subscribers > 0 and not player.wait_for_subscribers(stop) and not stop.requested:
+            missing = [t for t, p in player.by_topic.items() if p.get_subscription_count() == 0]
+            print(f"replay: no subscriber on {', '.join(missing)} after {options.wait_for_subscribers:g} s; starting anyway",
+                  file=sys.stderr)
+        if options.delay > 0:
+            stop.wait(options.delay)
+        t0 = time.monotonic()
+        while not stop.requested:
+            before = report.published
+            player.play(stop, report)
+            report.loops += 1
+            if not options.loop or report.published == before:  # an empty pass would loop without end
+                break
+        player.wait_for_acks()
+        report.seconds = time.monotonic() - t0
+        report.stopped = stop.requested
     topics = ", ".join(options.remaps.get(t, t) for t in options.topics)
     how = "stopped after" if report.stopped else "published"
     print(f"replay: {how} {report.published} messages on {topics} in {report.seconds:.2f} s"

@@ -416,10 +416,11 @@ def model_terms(model: RobotModel, q: Vector, qd: Vector, qdd: Vector, friction_
     flag is False is returned as zeros (a caller that computes it another way asks for it to be left out).
     """
     terms = model.inverse_dynamics(q, qd, qdd)
+    # total=None: the sum is taken again without the term that was left out
     if not friction_active and model.friction.active:
-        terms = replace(terms, friction=np.zeros_like(terms.friction))
+        terms = replace(terms, friction=np.zeros_like(terms.friction), total=None)
     if not external_active and model.wrench.active:
-        terms = replace(terms, external=np.zeros_like(terms.external))
+        terms = replace(terms, external=np.zeros_like(terms.external), total=None)
     return terms
 
 
