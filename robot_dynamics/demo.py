@@ -27,6 +27,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from robot_dynamics.cli import positive_float
+from robot_dynamics.files import writable_path
 from robot_dynamics.model import RobotModel, Terms
 from robot_dynamics.plots import plot_terms
 from robot_dynamics.sources import default_model_path, load_model
@@ -52,8 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", default=None, help="URDF or DH file instead of the two-link arm (passed as model_file)")
     p.add_argument("--base-link", default=None, help="URDF chain start (with --model)")
     p.add_argument("--tip-link", default=None, help="URDF chain end (with --model)")
-    p.add_argument("--duration", type=float, default=4.0, help="seconds of trajectory (default 4)")
-    p.add_argument("--rate", type=float, default=100.0, help="JointState messages per second (default 100)")
+    p.add_argument("--duration", type=positive_float, default=4.0, help="seconds of trajectory (default 4)")
+    p.add_argument("--rate", type=positive_float, default=100.0, help="JointState messages per second (default 100)")
     p.add_argument("--plot", default="two_link_terms.png", help="PNG file to write (default two_link_terms.png)")
     p.add_argument("--offline", action="store_true", help="no ROS: compute the terms in this process (the core only)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)")
@@ -61,6 +63,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """The `demo` subcommand: the plot's folder is checked before anything starts."""
+    writable_path(args.plot, "plot")
     return run_offline(args) if args.offline else run_live(args)
 
 

@@ -7,6 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
+from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Terms
 
 FIGURE_DPI = 100
@@ -50,6 +51,10 @@ def plot_terms(
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     out = Path(path)
-    fig.savefig(out, dpi=FIGURE_DPI)
-    plt.close(fig)
+    try:
+        fig.savefig(out, dpi=FIGURE_DPI)
+    except OSError as exc:
+        raise ModelError(f"cannot write the plot {out}: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
     return out

@@ -10,6 +10,8 @@ import argparse
 import importlib
 from typing import Callable
 
+from robot_dynamics.cli import positive_float
+
 DEFAULT_TOPIC = "/joint_states"
 DEFAULT_NODE = "/inverse_dynamics"
 STORAGES = ("mcap", "sqlite3")
@@ -21,13 +23,6 @@ def _lazy(module: str) -> Callable[[argparse.Namespace], int]:
         return int(importlib.import_module(f"robot_dynamics.bags.{module}").run(args))
 
     return run
-
-
-def _positive(value: str) -> float:
-    x = float(value)
-    if not x > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {value}")
-    return x
 
 
 def _non_negative(value: str) -> float:
@@ -60,10 +55,10 @@ def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
     p.add_argument("--topic", action="append", metavar="TOPIC", help=f"a topic to publish; repeat for more (default {DEFAULT_TOPIC})")
-    p.add_argument("--rate", type=_positive, default=1.0, metavar="R", help="playback speed factor (default 1: as recorded)")
+    p.add_argument("--rate", type=positive_float, default=1.0, metavar="R", help="playback speed factor (default 1: as recorded)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--start", type=_non_negative, default=0.0, metavar="S", help="skip the first S seconds of the bag")
-    p.add_argument("--clock", nargs="?", type=_positive, const=40.0, default=None, metavar="HZ",
+    p.add_argument("--clock", nargs="?", type=positive_float, const=40.0, default=None, metavar="HZ",
                    help="also publish /clock (bag time) at HZ (default 40), for nodes with use_sim_time")
     p.add_argument("--remap", action="append", type=_remap, default=[], metavar="FROM:=TO", help="publish topic FROM as TO")
     p.add_argument("--wait-for-subscribers", type=_non_negative, default=0.0, metavar="S",
@@ -82,7 +77,7 @@ def _add_record(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="BAG", help="the bag directory to create")
     p.add_argument("-a", "--all", action="store_true", help="record every topic (except /rosout and /parameter_events)")
     p.add_argument("-s", "--storage", choices=STORAGES, default="mcap", help="storage format (default mcap, as Jazzy)")
-    p.add_argument("--duration", type=_positive, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="stop after S seconds")
     p.set_defaults(run=_lazy("record"))
 
 
@@ -102,7 +97,7 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--topic", default=DEFAULT_TOPIC, help=f"input JointState topic (default {DEFAULT_TOPIC})")
     p.add_argument("--acceleration-source", choices=ACCELERATION_SOURCES,
                    help="q̈ from the JointState effort (message), from differentiated velocities, or zero (default: message)")
-    p.add_argument("--cutoff", type=_positive, metavar="HZ", help="low-pass cut-off for differentiate (default 50)")
+    p.add_argument("--cutoff", type=positive_float, metavar="HZ", help="low-pass cut-off for differentiate (default 50)")
     p.add_argument("--mass-matrix", action="store_true", help="also write D(q) on <node>/mass_matrix")
     p.add_argument("--no-clamp", action="store_true", help="do not clamp effort_commands to the effort limits")
     p.add_argument("--node", default=DEFAULT_NODE, metavar="NAME",
@@ -127,7 +122,7 @@ def _add_inspect(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--namespace", default=DEFAULT_NODE, metavar="NS",
                    help=f"the node's private namespace, where torques/inertia/... are (default {DEFAULT_NODE})")
-    p.add_argument("--refresh", type=_positive, default=4.0, metavar="HZ", help="screen updates per second (default 4)")
+    p.add_argument("--refresh", type=positive_float, default=4.0, metavar="HZ", help="screen updates per second (default 4)")
     p.add_argument("--once", action="store_true", help="print one table when every term has arrived, then exit")
-    p.add_argument("--timeout", type=_positive, default=None, metavar="S", help="give up after S seconds (exit 1)")
+    p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="give up after S seconds (exit 1)")
     p.set_defaults(run=_lazy("inspect"))

@@ -38,6 +38,7 @@ from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter, qos_prof
 from robot_dynamics.bags.batch import BatchEvaluator, BatchResult
 from robot_dynamics.bags.jointstate_cdr import Dimension, Encoded, decode_jointstates, float64_multiarrays, jointstates, stamp_column
 from robot_dynamics.bags.signals import GracefulStop
+from robot_dynamics.files import writable_path
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Terms
 
@@ -324,7 +325,7 @@ class StagedPath:
         self.final = Path(final)
         if self.final.exists():
             raise BagError(f"{self.final} exists already: choose another output or remove it")
-        self.final.parent.mkdir(parents=True, exist_ok=True)
+        writable_path(self.final, "output")
         self._dir = Path(tempfile.mkdtemp(prefix=f".{self.final.name}.", suffix=".incomplete", dir=self.final.parent))
         self.path = self._dir / self.final.name  # same name: a bag names its storage file after its directory
 
@@ -507,6 +508,9 @@ def _run_batches(reader: BagReader, connections: Sequence[Any], evaluator: Batch
 def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | None = None) -> Report:
     """Run `process`; raises ModelError (BagError) for anything that makes the whole run impossible."""
     stream = sys.stdout if stream is None else stream
+    for path, what in ((options.csv, "CSV"), (options.plot, "plot")):
+        if path is not None:
+            writable_path(path, what)
     setup = node_setup(node)
     for note in setup.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -534,11 +538,11 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
                                   PlotData() if options.plot is not None else None)
                 _run_batches(reader, connections, evaluator, outputs, options, total, report, stop)
                 report.written = writer.count
+            if outputs.plot is not None and options.plot is not None:  # before the commits: a failure leaves nothing
+                outputs.plot.write(options.plot, joint_names, f"{setup.pipeline.model.describe()}\n{options.bag}")
             staged.commit()
             if csv is not None:
                 csv.commit()
-            if outputs.plot is not None and options.plot is not None:
-                outputs.plot.write(options.plot, joint_names, f"{setup.pipeline.model.describe()}\n{options.bag}")
         except BaseException:
             staged.discard()
             if csv is not None:
