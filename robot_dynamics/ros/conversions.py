@@ -383,7 +383,8 @@ class FeedforwardPipeline:
         if self._reorder:
             o = self.out
             total, q, qd, qdd = total[o], q[o], qd[o], qdd[o]
-            terms = Terms(terms.inertia[o], terms.coriolis[o], terms.gravity[o], terms.friction[o], terms.external[o])
+            # the reordered total rides along: adding the five terms again would cost the hot path for nothing
+            terms = Terms(terms.inertia[o], terms.coriolis[o], terms.gravity[o], terms.friction[o], terms.external[o], total)
         if self._settings.clamp_to_effort_limits and self._has_limits:
             command = np.minimum(np.maximum(total, self._lower), self._limits)  # np.clip, at a third of its overhead
             clamped = command != total
