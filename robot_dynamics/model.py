@@ -128,9 +128,12 @@ class Friction:
     smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
 
     active: bool = field(init=False)  # decided once: the 1 kHz path must not re-scan the coefficients
+    table: Matrix = field(init=False, repr=False, compare=False)  # (n, 3): viscous, coulomb, smoothing (the kernel's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "active", bool(np.any(self.viscous) or np.any(self.coulomb)))
+        table = np.column_stack([self.viscous, self.coulomb, np.full(len(self.viscous), float(self.smoothing))])
+        object.__setattr__(self, "table", np.ascontiguousarray(table, dtype=np.float64))
 
     def torque(self, qd: Vector) -> Vector:
         """τ_f for one state (n,) or a batch (N, n)."""
@@ -150,9 +153,12 @@ class Wrench:
     torque: Vector
     frame: WrenchFrame = "tip"
     active: bool = field(init=False)
+    vector: Vector = field(init=False, repr=False, compare=False)  # (7,): force, torque, 1.0 in the tip frame (the kernel's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "active", bool(np.any(self.force) or np.any(self.torque)))
+        in_tip = 1.0 if self.frame == "tip" else 0.0
+        object.__setattr__(self, "vector", np.concatenate([self.force, self.torque, [in_tip]]).astype(np.float64))
 
     def on_base(self, tip_rotation: Matrix) -> Vector:
         """w = (force, torque) in the base frame, given the tip's rotation R (one (3, 3) or a batch (N, 3, 3))."""
@@ -332,24 +338,19 @@ class RobotModel:
         if method == "fast":
             q, qd, qdd = self._states(q, qd, qdd, finite=False)
             try:  # the compiled kernel checks finiteness itself, so the good path pays for it once
-                inertia, coriolis, gravity, total = fast.lagrange_terms_and_sum(self._chain, q, qd, qdd)
+                terms = fast.feedforward_terms(self._chain, q, qd, qdd, self._friction.table, self._wrench.vector)
             except StateError:
                 self._states(q, qd, qdd)  # names the offending array
                 raise
-        elif method == "explicit":
-            q, qd, qdd = self._states(q, qd, qdd)
-            inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
-            total = inertia + coriolis + gravity
-        else:
+            return Terms(*terms)
+        if method != "explicit":
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
-        friction, external = np.zeros(q.shape), np.zeros(q.shape)
-        if self._friction.active:
-            friction = self._friction.torque(qd)
-            total = total + friction
-        if self._wrench.active:
-            external = self._external_term(q)
-            total = total + external
-        return Terms(inertia, coriolis, gravity, friction, external, total)
+        # The reference: the lecture's sums, numpy's friction and Jᵀw from the Jacobian, added up in Terms.
+        q, qd, qdd = self._states(q, qd, qdd)
+        inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
+        friction = self._friction.torque(qd) if self._friction.active else np.zeros(q.shape)
+        external = self._jacobian_external_term(q) if self._wrench.active else np.zeros(q.shape)
+        return Terms(inertia, coriolis, gravity, friction, external)
 
     def mass_matrix(self, q: ArrayLike, *, method: Method = "fast") -> Matrix:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
@@ -376,11 +377,12 @@ class RobotModel:
         return fast.tip_jacobian(self._chain, q)
 
     def external_term(self, q: ArrayLike) -> Vector:
-        """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n)."""
+        """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
-        return self._external_term(q)
+        zero = np.zeros_like(q)
+        return fast.feedforward_terms(self._chain, q, zero, zero, self._friction.table, self._wrench.vector)[4]
 
-    def _external_term(self, q: Vector) -> Vector:
+    def _jacobian_external_term(self, q: Vector) -> Vector:
         """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
         J = fast.tip_jacobian(self._chain, q)
         R = fast.tip_pose(self._chain, q)[..., :3, :3] if self._wrench.frame == "tip" else None

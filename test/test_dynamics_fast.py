@@ -140,6 +140,48 @@ def test_sum_is_the_three_terms_added():
     np.testing.assert_array_equal(total, a + b + c)
 
 
+@pytest.mark.parametrize("frame", ["tip", "base"])
+def test_feedforward_kernel_adds_friction_and_the_wrench_as_the_reference_does(frame):
+    """One compiled pass for all five terms: τ_f and Jᵀw as numpy and the Jacobian give them (method='explicit')."""
+    model = chain_model(12, 6)
+    model.set_friction(viscous=[0.3, 0.0, 0.1, 0.5, 0.0, 0.2], coulomb=[0.0, 0.0, 1.5, 0.4, 0.0, 0.7], smoothing=0.05)
+    model.set_wrench([2.0, -1.0, 4.0], [0.3, 0.0, -0.6], frame=frame)
+    q, qd, qdd = state(12, 6)
+    qd[2] = 0.01  # inside the tanh's smoothing band
+    fast_terms = model.inverse_dynamics(q, qd, qdd)
+    reference = model.inverse_dynamics(q, qd, qdd, method="explicit")
+    for name in ("inertia", "coriolis", "gravity", "friction", "external", "total"):
+        assert_close(getattr(fast_terms, name), getattr(reference, name), what=name)
+    # joints 2 and 5 have no friction: exactly +0.0, not the −0.0 that 0 · (−q̇) would give
+    assert fast_terms.friction[1] == 0.0 and fast_terms.friction[4] == 0.0 and not np.signbit(fast_terms.friction[[1, 4]]).any()
+    added = fast_terms.inertia + fast_terms.coriolis + fast_terms.gravity + fast_terms.friction + fast_terms.external
+    np.testing.assert_array_equal(fast_terms.total, added)  # Terms' own order of addition
+    np.testing.assert_array_equal(model.external_term(q), fast_terms.external)  # the public call gives the same bits
+
+
+def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
+    """The bag tools rely on it: a batch through the thread pool gives each row exactly the node's numbers."""
+    model = chain_model(13, 7)
+    model.set_friction(0.2, 0.6, smoothing=0.02)
+    model.set_wrench([1.0, 2.0, -3.0], [0.1, -0.2, 0.3], frame="tip")
+    Q, Qd, Qdd = state(13, 7, batch=300)  # above the parallel threshold
+    batch = model.inverse_dynamics(Q, Qd, Qdd)
+    for i in (0, 1, 150, 299):
+        row = model.inverse_dynamics(Q[i], Qd[i], Qdd[i])
+        for name in ("inertia", "coriolis", "gravity", "friction", "external", "total"):
+            assert getattr(batch, name)[i].tobytes() == getattr(row, name).tobytes(), (i, name)
+    np.testing.assert_array_equal(model.external_term(Q)[150], batch.external[150])
+
+
+def test_feedforward_kernel_refuses_loads_of_the_wrong_shape():
+    model = chain_model(14, 3)
+    q, qd, qdd = state(14, 3)
+    with pytest.raises(StateError, match="friction table must be"):
+        fast.feedforward_terms(model.chain, q, qd, qdd, np.zeros((2, 3)), np.zeros(7))
+    with pytest.raises(StateError, match="friction table must be"):
+        fast.feedforward_terms(model.chain, q, qd, qdd, np.zeros((3, 3)), np.zeros(6))
+
+
 # ====================================================================== batches
 @pytest.mark.parametrize("dof", [1, 2, 7, 12])
 def test_batch_matches_explicit_row_by_row(dof):

@@ -367,9 +367,8 @@ def test_the_pipelines_terms_are_the_cores_bit_for_bit(arm, panda):
                 q, qd, qdd = (rng.uniform(-2, 2, model.dof) for _ in range(3))
                 ev = p.evaluate(state_msg(model.joint_names, q, qd, qdd))
                 ref = model.inverse_dynamics(q, qd, qdd)
-                for name in ("inertia", "coriolis", "gravity", "friction", "external"):
+                for name in ("inertia", "coriolis", "gravity", "friction", "external", "total"):
                     assert np.array_equal(getattr(ev.terms, name), getattr(ref, name)), name
-                assert np.array_equal(conv.external_term(model, q), model.external_term(q))
 
 
 def test_the_nodes_serialized_outputs_are_exactly_build_outputs_messages(panda):

@@ -11,9 +11,7 @@ has 10⁵–10⁷ of them. `BatchEvaluator` gives the same results for a decoded
   code (same operations in the same order, so the same floats); a stamp that goes backwards is rejected with the
   node's own Rejection, made by a VelocityDifferentiator fed the two stamps;
 - the node's `model_terms` computes the terms for the whole batch (the compiled kernel's rows equal its
-  single-state results bit for bit; friction is elementwise), except the external term, which the node computes
-  with `external_term` one configuration at a time and so is computed here the same way, row by row; a row whose
-  τ is not finite is rejected through `FeedforwardPipeline.evaluate_arrays`, and τ is reordered and clamped as
+  single-state results bit for bit, friction and the wrench term included); a row whose τ is not finite is rejected through `FeedforwardPipeline.evaluate_arrays`, and τ is reordered and clamped as
   `evaluate_arrays` does.
 
 What the node checks against its clock (max_input_age) has no meaning offline and is not applied.
@@ -42,7 +40,6 @@ from robot_dynamics.ros.conversions import (
     Reason,
     Rejection,
     VelocityDifferentiator,
-    external_term,
     model_terms,
     read_joint_state,
 )
@@ -309,18 +306,11 @@ class BatchEvaluator:
 
     # ------------------------------------------------------------------ the model
     def _terms(self, q: Array, qd: Array, qdd: Array) -> Terms:
-        """The node's model_terms for every row: its batch-capable parts on the whole batch (the compiled kernel's
-        rows equal its single-state results bit for bit), its external term row by row (it has no batch form)."""
-        model = self.model
+        """The node's model_terms for every row at once (the compiled kernel's rows equal its single-state results)."""
         if not len(q):
-            empty = np.zeros((0, model.dof))
+            empty = np.zeros((0, self.model.dof))
             return Terms(empty, empty, empty, empty, empty)
-        external_active = model.wrench.active
-        terms = model_terms(model, q, qd, qdd, model.friction.active, False)
-        if not external_active:
-            return terms
-        external = np.array([external_term(model, row) for row in q])
-        return Terms(terms.inertia, terms.coriolis, terms.gravity, terms.friction, external)
+        return model_terms(self.model, q, qd, qdd)
 
     def _compute(self, accepted: Index, layout: Index, frame_ids: list[str], stamp: NDArray[np.int64], q: Array, qd: Array, qdd: Array) -> BatchResult:
         o = self.out

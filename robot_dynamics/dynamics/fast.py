@@ -61,6 +61,11 @@ _GRAVITY_MASS = 26  # m_k from `mass`
 _LINK_COLUMNS = 27
 # Columns of the per-sample scratch table: Δ_k (6), inertia wrench (6), Coriolis wrench (6), first moment (4).
 _WORK_COLUMNS = 22
+# Rows of a terms kernel's output block: D q̈, h, C; [their sum]; or D q̈, h, C, τ_f, Jᵀw, their sum.
+_TERMS, _TERMS_AND_SUM, _FEEDFORWARD = 3, 4, 6
+# The friction table (n, 3) has columns (viscous, coulomb, smoothing); the wrench vector (7,) is (f, m, in_tip),
+# in_tip = 1.0 when (f, m) are given in the tip frame, 0.0 in the base frame.
+_WRENCH_IN_TIP = 6
 _AXIS_TOLERANCE = 1e-9
 
 
@@ -287,15 +292,19 @@ def _all_finite(x):
 
 
 @njit(cache=True, fastmath=False)
-def _check_states(n, q, qd, qdd, out):
-    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (3 or 4, …, n).
+def _check_states(n, q, qd, qdd, out, friction, wrench):
+    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (3, 4 or 6, …, n),
+    and, for 6 rows, the friction table is (n, 3) and the wrench (7,).
 
     The kernels do no bounds checks, so the shapes are checked here whoever the caller is.
     """
     if q.shape != qd.shape or q.shape != qdd.shape or q.shape[-1] != n:
         raise StateError("q, qd and qdd must share a shape (n,) or (N, n), n the chain's number of joints")
-    if out.shape[1:] != q.shape or not 3 <= out.shape[0] <= 4:
+    rows = out.shape[0]
+    if out.shape[1:] != q.shape or not (rows == _TERMS or rows == _TERMS_AND_SUM or rows == _FEEDFORWARD):
         raise StateError("the output block does not fit the states")
+    if rows == _FEEDFORWARD and (friction.shape != (n, 3) or wrench.shape != (7,)):
+        raise StateError("the friction table must be (n, 3) and the wrench (7,)")
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(qdd)):
         raise StateError("q, qd or qdd contains NaN or Inf")
 
@@ -321,6 +330,14 @@ def _at(x, s, k):
 
 
 @njit(cache=True, fastmath=False)
+def _get(out, row, s, k):
+    """out[row, k] of one state's (rows, n) block, out[row, s, k] of a batch's (rows, N, n)."""
+    if out.ndim == 2:
+        return out[row, k]
+    return out[row, s, k]
+
+
+@njit(cache=True, fastmath=False)
 def _put(out, row, s, k, value):
     """out[row, k] = value for one state's (rows, n) block, out[row, s, k] for a batch's (rows, N, n)."""
     if out.ndim == 2:
@@ -331,9 +348,10 @@ def _put(out, row, s, k, value):
 
 @njit(cache=True, fastmath=False, inline="always")
 def _terms_into(links, gravity, q, qd, qdd, s, out, work):
-    """out[:, s] ← ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j [, their sum].
+    """out[:3, s] ← ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j [, out[3, s] their sum
+    when out has 4 rows]; returns M_n, and leaves Δ_k in work[k, :6].
 
-    States are (n,) with out (3 or 4, n), or sample s of (N, n) with out (3 or 4, N, n): indexing in place is
+    States are (n,) with out (rows, n), or sample s of (N, n) with out (rows, N, n): indexing in place is
     cheaper than a view or a reshape per call, each of which costs 50 ns.
     """
     n = links.shape[0]
@@ -371,7 +389,7 @@ def _terms_into(links, gravity, q, qd, qdd, s, out, work):
         _store(work, k, 18, first)
         work[k, 21] = gm
     g = (gravity[0], gravity[1], gravity[2])
-    with_sum = out.shape[0] == 4
+    with_sum = out.shape[0] == _TERMS_AND_SUM
     na, fa, nc, fc, y = zero, zero, zero, zero, zero
     mass = 0.0
     for k in range(n - 1, -1, -1):  # the backward running sums over j ≥ i
@@ -387,38 +405,94 @@ def _terms_into(links, gravity, q, qd, qdd, s, out, work):
         _put(out, 2, s, k, grav)
         if with_sum:
             _put(out, 3, s, k, inertia + coriolis + grav)  # the order numpy's a + b + c adds in
+    return M
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _friction_into(friction, qd, s, out):
+    """out[3, s] ← τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
+    for k in range(friction.shape[0]):
+        viscous, coulomb = friction[k, 0], friction[k, 1]
+        value = 0.0
+        if viscous != 0.0 or coulomb != 0.0:
+            x = _at(qd, s, k)
+            value = viscous * x + coulomb * np.tanh(x / friction[k, 2])
+        _put(out, 3, s, k, value)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _external_into(M, tip, wrench, work, s, out):
+    """out[4, s] ← Jᵀw = (v_k + ω_k × p)·f + ω_k·m, with p the tip origin, Δ_k = (ω_k, v_k) from work[k, :6]
+    and w = (f, m) turned into the base frame (R_tip f, R_tip m) when it is given in the tip frame."""
+    n = work.shape[0]
+    f = (wrench[0], wrench[1], wrench[2])
+    m = (wrench[3], wrench[4], wrench[5])
+    if f == (0.0, 0.0, 0.0) and m == (0.0, 0.0, 0.0):
+        for k in range(n):
+            _put(out, 4, s, k, 0.0)
+        return
+    p = (
+        M[0] * tip[0, 3] + M[1] * tip[1, 3] + M[2] * tip[2, 3] + M[3],
+        M[4] * tip[0, 3] + M[5] * tip[1, 3] + M[6] * tip[2, 3] + M[7],
+        M[8] * tip[0, 3] + M[9] * tip[1, 3] + M[10] * tip[2, 3] + M[11],
+    )
+    if wrench[_WRENCH_IN_TIP] != 0.0:
+        R0 = (M[0] * tip[0, 0] + M[1] * tip[1, 0] + M[2] * tip[2, 0], M[0] * tip[0, 1] + M[1] * tip[1, 1] + M[2] * tip[2, 1],
+              M[0] * tip[0, 2] + M[1] * tip[1, 2] + M[2] * tip[2, 2])  # fmt: skip
+        R1 = (M[4] * tip[0, 0] + M[5] * tip[1, 0] + M[6] * tip[2, 0], M[4] * tip[0, 1] + M[5] * tip[1, 1] + M[6] * tip[2, 1],
+              M[4] * tip[0, 2] + M[5] * tip[1, 2] + M[6] * tip[2, 2])  # fmt: skip
+        R2 = (M[8] * tip[0, 0] + M[9] * tip[1, 0] + M[10] * tip[2, 0], M[8] * tip[0, 1] + M[9] * tip[1, 1] + M[10] * tip[2, 1],
+              M[8] * tip[0, 2] + M[9] * tip[1, 2] + M[10] * tip[2, 2])  # fmt: skip
+        f = (_dot(R0, f), _dot(R1, f), _dot(R2, f))
+        m = (_dot(R0, m), _dot(R1, m), _dot(R2, m))
+    for k in range(n):
+        omega, v = _load(work, k, 0), _load(work, k, 3)
+        _put(out, 4, s, k, _dot(_add(v, _cross(omega, p)), f) + _dot(omega, m))
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, s, out, work):
+    """One sample's output block: the three Lagrange–Euler terms [and their sum]; with 6 rows also τ_f, Jᵀw and
+    τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them)."""
+    M = _terms_into(links, gravity, q, qd, qdd, s, out, work)
+    if out.shape[0] == _FEEDFORWARD:
+        _friction_into(friction, qd, s, out)
+        _external_into(M, tip, wrench, work, s, out)
+        for k in range(links.shape[0]):
+            total = _get(out, 0, s, k) + _get(out, 1, s, k) + _get(out, 2, s, k) + _get(out, 3, s, k) + _get(out, 4, s, k)
+            _put(out, 5, s, k, total)
 
 
 @njit(cache=True, fastmath=False)
-def _terms_single(links, gravity, q, qd, qdd, out):
-    """out (3 or 4, n) ← (D q̈, h, C[, their sum]) for one state."""
+def _terms_single(links, gravity, tip, friction, wrench, q, qd, qdd, out):
+    """out (rows, n) ← one state's block (see `_sample_into`)."""
     n = links.shape[0]
-    _check_states(n, q, qd, qdd, out)
-    _terms_into(links, gravity, q, qd, qdd, 0, out, np.empty((n, _WORK_COLUMNS)))
+    _check_states(n, q, qd, qdd, out, friction, wrench)
+    _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, 0, out, np.empty((n, _WORK_COLUMNS)))
 
 
 @njit(cache=True, fastmath=False)
-def _terms_rows(links, gravity, q, qd, qdd, out, start, stop):
-    """out[:, s] ← (D q̈, h, C[, their sum]) of sample s, for s in start..stop−1."""
+def _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, start, stop):
+    """out[:, s] ← sample s's block, for s in start..stop−1."""
     work = np.empty((links.shape[0], _WORK_COLUMNS))
     for s in range(start, stop):
-        _terms_into(links, gravity, q, qd, qdd, s, out, work)
+        _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, s, out, work)
 
 
 @njit(cache=True, fastmath=False)
-def _terms_batch_serial(links, gravity, q, qd, qdd, out):
-    """out (3 or 4, N, n) ← (D q̈, h, C[, sum]) for N states, one thread."""
-    _check_states(links.shape[0], q, qd, qdd, out)
-    _terms_rows(links, gravity, q, qd, qdd, out, 0, q.shape[0])
+def _terms_batch_serial(links, gravity, tip, friction, wrench, q, qd, qdd, out):
+    """out (rows, N, n) ← the blocks of N states, one thread."""
+    _check_states(links.shape[0], q, qd, qdd, out, friction, wrench)
+    _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, 0, q.shape[0])
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def _terms_batch_parallel(links, gravity, q, qd, qdd, out, chunks):
-    """out (3 or 4, N, n) ← (D q̈, h, C[, sum]) for N states, in `chunks` contiguous pieces over the thread pool."""
-    _check_states(links.shape[0], q, qd, qdd, out)
+def _terms_batch_parallel(links, gravity, tip, friction, wrench, q, qd, qdd, out, chunks):
+    """out (rows, N, n) ← the blocks of N states, in `chunks` contiguous pieces over the thread pool."""
+    _check_states(links.shape[0], q, qd, qdd, out, friction, wrench)
     N = q.shape[0]
     for c in prange(chunks):
-        _terms_rows(links, gravity, q, qd, qdd, out, c * N // chunks, (c + 1) * N // chunks)
+        _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, c * N // chunks, (c + 1) * N // chunks)
 
 
 # ====================================================================== the mass matrix
@@ -547,42 +621,49 @@ def _tip_pose_batch(links, tip, q, T):
 # ====================================================================== public API (numpy in, numpy out)
 def lagrange_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector) -> tuple[Vector, Vector, Vector]:
     """(D(q) q̈, h(q, q̇), C(q)) for one state (n,) or a batch (N, n) of C-contiguous float64 arrays (model.py's)."""
-    try:  # the 1 kHz path: one cache lookup, one allocation, one compiled call
-        links, gravity, _, n = chain._fast_derived  # type: ignore[attr-defined]
-    except AttributeError:
-        links, gravity, _, n = derived(chain)
-    if q.ndim == 1:
-        out = np.empty((3, n))  # allocated here: cheaper than a new array returned by the kernel
-        _terms_single(links, gravity, q, qd, qdd, out)
-    else:
-        out = _terms_batch(links, gravity, q, qd, qdd, 3)
+    out = _terms(chain, q, qd, qdd, _TERMS, _NO_FRICTION, _NO_WRENCH)
     return out[0], out[1], out[2]
 
 
 def lagrange_terms_and_sum(chain: Chain, q: Vector, qd: Vector, qdd: Vector) -> tuple[Vector, Vector, Vector, Vector]:
     """(D q̈, h, C, D q̈ + h + C): `lagrange_terms` and the sum of its three terms, added inside the kernel."""
-    try:
-        links, gravity, _, n = chain._fast_derived  # type: ignore[attr-defined]
-    except AttributeError:
-        links, gravity, _, n = derived(chain)
-    if q.ndim == 1:
-        out = np.empty((4, n))
-        _terms_single(links, gravity, q, qd, qdd, out)
-    else:
-        out = _terms_batch(links, gravity, q, qd, qdd, 4)
+    out = _terms(chain, q, qd, qdd, _TERMS_AND_SUM, _NO_FRICTION, _NO_WRENCH)
     return out[0], out[1], out[2], out[3]
 
 
-def _terms_batch(links: Matrix, gravity: Vector, q: Vector, qd: Vector, qdd: Vector, rows: int) -> Matrix:
-    """The (rows, N, n) output block for a batch (N, n): serial when small, over the thread pool otherwise."""
+def feedforward_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, friction: Matrix, wrench: Vector) -> tuple[Vector, ...]:
+    """(D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum.
+
+    friction: (n, 3) rows (viscous, coulomb, smoothing), τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing);
+    wrench: (7,) = (f, m, 1.0 if given in the tip frame else 0.0), the wrench the robot exerts at the tip origin.
+    """
+    out = _terms(chain, q, qd, qdd, _FEEDFORWARD, friction, wrench)
+    return out[0], out[1], out[2], out[3], out[4], out[5]
+
+
+# Stand-ins for the loads in the 3- and 4-row kernels, which never read them (numba needs arrays of the right type).
+_NO_FRICTION = np.zeros((0, 3))
+_NO_WRENCH = np.zeros(7)
+
+
+def _terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, rows: int, friction: Matrix, wrench: Vector) -> Matrix:
+    """The (rows, n) or (rows, N, n) output block."""
+    try:  # the 1 kHz path: one cache lookup, one allocation, one compiled call
+        links, gravity, tip, n = chain._fast_derived  # type: ignore[attr-defined]
+    except AttributeError:
+        links, gravity, tip, n = derived(chain)
+    if q.ndim == 1:
+        out = np.empty((rows, n))  # allocated here: cheaper than a new array returned by the kernel
+        _terms_single(links, gravity, tip, friction, wrench, q, qd, qdd, out)
+        return out
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
-    out = np.empty((rows, q.shape[0], links.shape[0]))
+    out = np.empty((rows, q.shape[0], n))
     if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
         with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
-            _terms_batch_parallel(links, gravity, q, qd, qdd, out, _chunks(q.shape[0]))
+            _terms_batch_parallel(links, gravity, tip, friction, wrench, q, qd, qdd, out, _chunks(q.shape[0]))
     else:
-        _terms_batch_serial(links, gravity, q, qd, qdd, out)
+        _terms_batch_serial(links, gravity, tip, friction, wrench, q, qd, qdd, out)
     return out
 
 
@@ -636,4 +717,4 @@ def _chunks(samples: int) -> int:
     return min(samples, 4 * get_num_threads())
 
 
-__all__ = ["Derived", "derived", "lagrange_terms", "lagrange_terms_and_sum", "mass_matrix", "tip_jacobian", "tip_pose"]
+__all__ = ["Derived", "derived", "feedforward_terms", "lagrange_terms", "lagrange_terms_and_sum", "mass_matrix", "tip_jacobian", "tip_pose"]

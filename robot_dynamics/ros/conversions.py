@@ -23,7 +23,7 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
@@ -374,7 +374,7 @@ class FeedforwardPipeline:
 
     def evaluate_arrays(self, state: JointInput, qdd: Vector) -> Evaluation | Rejection:
         """The model's terms for a validated state (model order) and its q̈, reordered and clamped."""
-        terms = model_terms(self._model, state.q, state.qd, qdd, self._friction_active, self._external_active)
+        terms = model_terms(self._model, state.q, state.qd, qdd)
         total = terms.total
         if not math.isfinite(total.sum()) and not np.isfinite(total).all():
             # Finite inputs can still overflow (q̇ = 1e200): never put a non-finite number on the wire.
@@ -410,24 +410,13 @@ class FeedforwardPipeline:
         return D[np.ix_(self.out, self.out)] if self._reorder else D
 
 
-def model_terms(model: RobotModel, q: Vector, qd: Vector, qdd: Vector, friction_active: bool, external_active: bool) -> Terms:
+def model_terms(model: RobotModel, q: Vector, qd: Vector, qdd: Vector) -> Terms:
     """Every term for one validated state (or a batch): RobotModel.inverse_dynamics, the core's own call.
 
-    The node and the bag tools both come through here, so their numbers are the core's bit for bit. A term whose
-    flag is False is returned as zeros (a caller that computes it another way asks for it to be left out).
+    The node and the bag tools both come through here, so their numbers are the core's bit for bit (the compiled
+    kernel gives a batch's rows exactly its single-state results).
     """
-    terms = model.inverse_dynamics(q, qd, qdd)
-    # total=None: the sum is taken again without the term that was left out
-    if not friction_active and model.friction.active:
-        terms = replace(terms, friction=np.zeros_like(terms.friction), total=None)
-    if not external_active and model.wrench.active:
-        terms = replace(terms, external=np.zeros_like(terms.external), total=None)
-    return terms
-
-
-def external_term(model: RobotModel, q: Vector) -> Vector:
-    """+Jᵀw for one configuration (or a batch): RobotModel.external_term (compiled tip kernels in the core)."""
-    return model.external_term(q)
+    return model.inverse_dynamics(q, qd, qdd)
 
 
 # ---------------------------------------------------------------------------------------------- output messages
