@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from robot_dynamics.bags.bagfile import BagWriter  # noqa: E402
-from robot_dynamics.bags.jointstate_cdr import encode_jointstates  # noqa: E402
+from robot_dynamics.ros.jointstate_cdr import encode_jointstates  # noqa: E402
 from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_and_decode  # noqa: E402
 from robot_dynamics.trajectory import SineTrajectory  # noqa: E402
 

@@ -37,7 +37,7 @@ from bagutil import (
 )
 
 from robot_dynamics import load_model
-from robot_dynamics.bags import jointstate_cdr as jc
+from robot_dynamics.ros import jointstate_cdr as jc
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
 from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_params_file
 from robot_dynamics.cli import main
@@ -248,7 +248,7 @@ def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.bags.jointstate_cdr import CdrError, decode_jointstate
+    from robot_dynamics.ros.jointstate_cdr import CdrError, decode_jointstate
     from robot_dynamics.ros import conversions as conv
 
     joints = list(reversed(PANDA_JOINTS))

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from robot_dynamics.errors import ModelError
 
 if TYPE_CHECKING:
-    from robot_dynamics.bags.jointstate_cdr import Encoded
+    from robot_dynamics.ros.jointstate_cdr import Encoded
 
 STORAGES = ("mcap", "sqlite3")
 BAG_VERSION = 9  # rosbag2's metadata version in Jazzy
@@ -350,7 +350,7 @@ def _sqlite_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64
 
 # ------------------------------------------------------------------ mcap, in bulk
 def _encoded(messages: Encoded | Rows) -> Encoded:
-    from robot_dynamics.bags.jointstate_cdr import Encoded  # here: replay and record need no numba
+    from robot_dynamics.ros.jointstate_cdr import Encoded  # here: replay and record need no numba
 
     if isinstance(messages, Encoded):
         return messages

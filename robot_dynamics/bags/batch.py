@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from robot_dynamics.bags.jointstate_cdr import DecodedBatch, JointStateGroup
+from robot_dynamics.ros.jointstate_cdr import DecodedBatch, JointStateGroup
 from robot_dynamics.dynamics import fast
 from robot_dynamics.model import Terms
 from robot_dynamics.ros.conversions import (
@@ -47,7 +47,7 @@ from robot_dynamics.ros.conversions import (
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
-UNDECODABLE = "undecodable"  # a bag-only reason: bytes that are not a JointState never reach the node
+UNDECODABLE = Reason.UNDECODABLE.value
 # Verdicts of read_joint_state that depend on the names and array lengths only, never on the numbers.
 LAYOUT_REASONS = frozenset({Reason.EMPTY, Reason.WRONG_LENGTH, Reason.MISSING_JOINT, Reason.DUPLICATE_NAME})
 

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter, qos_profile
 from robot_dynamics.bags.batch import BatchEvaluator, BatchResult
-from robot_dynamics.bags.jointstate_cdr import Dimension, Encoded, decode_jointstates, float64_multiarrays, jointstates, stamp_column
+from robot_dynamics.ros.jointstate_cdr import Dimension, Encoded, decode_jointstates, float64_multiarrays, jointstates, stamp_column
 from robot_dynamics.bags.signals import GracefulStop
 from robot_dynamics.files import writable_path
 from robot_dynamics.errors import ModelError

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import array
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
@@ -34,6 +35,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
 
 from robot_dynamics.model import RobotModel, Terms
+from robot_dynamics.ros.jointstate_cdr import CdrError, JointStateReader, JointStateValues
 
 Vector = NDArray[np.float64]
 
@@ -69,6 +71,7 @@ class Reason(str, Enum):
     STAMP_BACKWARDS = "stamp_backwards"
     TOO_OLD = "too_old"
     NON_FINITE_RESULT = "non_finite_result"
+    UNDECODABLE = "undecodable"  # bytes that are not a JointState (a raw publisher's, or a bag's)
     INTERNAL_ERROR = "internal_error"
 
 
@@ -179,13 +182,31 @@ def read_joint_state(msg: Any, matcher: JointMatcher, *, effort_is_acceleration:
     position and velocity must have one value per name (effort too when it carries q̈); only the model's joints
     are checked for NaN/Inf, since the extra joints are ignored anyway.
     """
-    names = msg.name
+    header = msg.header
+    return _read_fields(
+        msg.name, msg.position, msg.velocity, msg.effort, stamp_to_ns(header.stamp), str(header.frame_id), matcher,
+        effort_is_acceleration,
+    )
+
+
+def read_joint_values(values: JointStateValues, matcher: JointMatcher, *, effort_is_acceleration: bool) -> JointInput | Rejection:
+    """`read_joint_state` for a JointState decoded from CDR (jointstate_cdr.JointStateReader): the same checks."""
+    return _read_fields(
+        values.names, values.position, values.velocity, values.effort, values.stamp_ns, values.frame_id, matcher,
+        effort_is_acceleration,
+    )
+
+
+def _read_fields(
+    names: Sequence[str], position: Any, velocity: Any, effort: Any, stamp_ns: int, frame_id: str, matcher: JointMatcher,
+    effort_is_acceleration: bool,
+) -> JointInput | Rejection:
     n = len(names)
     if n == 0:
-        return Rejection(Reason.EMPTY, "no joint names" + ("" if len(msg.position) == 0 else f" but {len(msg.position)} positions"))
-    arrays = {"position": msg.position, "velocity": msg.velocity}
+        return Rejection(Reason.EMPTY, "no joint names" + ("" if len(position) == 0 else f" but {len(position)} positions"))
+    arrays = {"position": position, "velocity": velocity}
     if effort_is_acceleration:
-        arrays["effort"] = msg.effort
+        arrays["effort"] = effort
     for field_name, values in arrays.items():
         if len(values) != n:
             hint = (
@@ -197,9 +218,9 @@ def read_joint_state(msg: Any, matcher: JointMatcher, *, effort_is_acceleration:
     idx = matcher.indices(names)
     if isinstance(idx, Rejection):
         return idx
-    q = _floats(msg.position)[idx]
-    qd = _floats(msg.velocity)[idx]
-    qdd = _floats(msg.effort)[idx] if effort_is_acceleration else None
+    q = _floats(position)[idx]
+    qd = _floats(velocity)[idx]
+    qdd = _floats(effort)[idx] if effort_is_acceleration else None
     # One sum is finite only if every value is (NaN and Inf propagate): the common case costs one check, not three.
     # A finite sum of huge values can still overflow, so a non-finite sum only means "look closer".
     total = q.sum() + qd.sum() + (qdd.sum() if qdd is not None else 0.0)
@@ -208,7 +229,7 @@ def read_joint_state(msg: Any, matcher: JointMatcher, *, effort_is_acceleration:
             if values is not None and not np.isfinite(values).all():
                 bad = [matcher.model_joints[k] for k in np.flatnonzero(~np.isfinite(values))]
                 return Rejection(Reason.NON_FINITE, f"{field_name} of {_quoted(bad)} is NaN or Inf")
-    return JointInput(stamp_to_ns(msg.header.stamp), str(msg.header.frame_id), q, qd, qdd)
+    return JointInput(stamp_ns, frame_id, q, qd, qdd)
 
 
 def _floats(values: Any) -> Vector:
@@ -315,6 +336,7 @@ class FeedforwardPipeline:
         self.joint_names = [model.joint_names[k] for k in self.out]
         self._settings = settings or PipelineSettings()
         self._differentiator = VelocityDifferentiator(self._settings.cutoff_hz)
+        self._reader = JointStateReader()
         self._model = model
         self._adopt(model)
 
@@ -352,11 +374,36 @@ class FeedforwardPipeline:
 
     def evaluate(self, msg: Any, now_ns: int | None = None) -> Evaluation | Rejection:
         """Validate, match, find q̈, compute every term; `now_ns` (the node's clock) is needed for max_input_age."""
-        s = self._settings
-        source = s.acceleration_source
-        state = read_joint_state(msg, self.matcher, effort_is_acceleration=source == AccelerationSource.MESSAGE)
+        state = read_joint_state(msg, self.matcher, effort_is_acceleration=self._settings.acceleration_source == AccelerationSource.MESSAGE)
+        return self._evaluate_state(state, now_ns)
+
+    def evaluate_serialized(self, raw: bytes, now_ns: int | None = None) -> Evaluation | Rejection:
+        """`evaluate` for a serialized JointState (a raw subscription's bytes), decoded without a message object.
+
+        Bytes the fast reader does not take (another CDR flavour than little-endian XCDR1, say) go through rclpy's
+        own deserializer; bytes that neither can read are rejected as undecodable.
+        """
+        try:
+            values = self._reader.read(raw)
+        except CdrError:
+            return self._evaluate_undecoded(raw, now_ns)
+        state = read_joint_values(values, self.matcher, effort_is_acceleration=self._settings.acceleration_source == AccelerationSource.MESSAGE)
+        return self._evaluate_state(state, now_ns)
+
+    def _evaluate_undecoded(self, raw: bytes, now_ns: int | None) -> Evaluation | Rejection:
+        from rclpy.serialization import deserialize_message  # here: the bag tools use this module without rclpy
+
+        try:
+            msg = deserialize_message(raw, JointState)
+        except Exception as exc:  # noqa: BLE001 — whatever rclpy raises for bytes that are not a JointState
+            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({rcl_message(str(exc)) or type(exc).__name__})")
+        return self.evaluate(msg, now_ns)
+
+    def _evaluate_state(self, state: JointInput | Rejection, now_ns: int | None) -> Evaluation | Rejection:
         if isinstance(state, Rejection):
             return state
+        s = self._settings
+        source = s.acceleration_source
         if now_ns is not None:
             too_old = check_age(state.stamp_ns, now_ns, s.max_input_age)
             if too_old is not None:
@@ -541,6 +588,11 @@ def joint_state_arrays(msg: Any, names: Sequence[str]) -> tuple[Vector, Vector, 
         else:
             out.append(values[idx])
     return out[0], out[1], out[2]
+
+
+def rcl_message(text: str) -> str:
+    """rcl's error text in one line, without its ', at src/file.c:123' trail of C source locations."""
+    return re.sub(r",? at \S+\.c:\d+", "", " ".join(text.split()))
 
 
 def _quoted(names: Sequence[str], limit: int = 12) -> str:

@@ -21,7 +21,6 @@ import argparse
 import copy
 import gc
 import os
-import re
 import signal
 import sys
 import threading
@@ -129,7 +128,11 @@ class InverseDynamicsNode(Node):
             mass_matrix=self.create_publisher(Float64MultiArray, conv.MASS_MATRIX_TOPIC, out_qos) if self.config.publish_mass_matrix else None,
         )
         self._ensure_term_publishers(model)
-        self._joint_states = self.create_subscription(JointState, conv.JOINT_STATES_TOPIC, self._on_joint_state, self.config.input_qos.profile())
+        # raw: the callback gets the CDR bytes and the pipeline decodes them (≈3 µs) instead of rclpy building a
+        # JointState object (≈12 µs) that the pipeline would take apart again.
+        self._joint_states = self.create_subscription(
+            JointState, conv.JOINT_STATES_TOPIC, self._on_joint_state, self.config.input_qos.profile(), raw=True
+        )
         if self.runtime.gravity is None:
             # Show the model file's gravity as the parameter's value, so `ros2 param get` tells the truth.
             self.runtime = self.runtime.with_changes({"gravity": tuple(float(g) for g in model.gravity)})
@@ -161,15 +164,15 @@ class InverseDynamicsNode(Node):
             self.get_logger().warn("robot_description changed on the topic; the node keeps its model: restart it to use the new one")
 
     # ------------------------------------------------------------------ the 1 kHz path
-    def _on_joint_state(self, msg: JointState) -> None:
-        """Validate, compute, publish effort_commands first (the latency that matters), then everything else."""
+    def _on_joint_state(self, raw: bytes) -> None:
+        """Decode, validate, compute, publish effort_commands first (the latency that matters), then everything else."""
         t0 = time.perf_counter_ns()
         stats, pipeline, pubs = self.stats, self._pipeline, self._outputs
         assert pipeline is not None and pubs is not None  # subscribed only once both exist
         stats.received()
         try:
             now_ns = self.get_clock().now().nanoseconds if pipeline.settings.max_input_age > 0.0 else None
-            result = pipeline.evaluate(msg, now_ns)
+            result = pipeline.evaluate_serialized(raw, now_ns)
             if isinstance(result, Rejection):
                 self._reject(result)
                 return
@@ -283,11 +286,6 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def _rcl_message(text: str) -> str:
-    """rcl's error text in one line, without its ', at src/file.c:123' trail of C source locations."""
-    return re.sub(r",? at \S+\.c:\d+", "", _one_line(text))
-
-
 # ---------------------------------------------------------------------------------------------- running it
 class StopRequest:
     """SIGINT and SIGTERM set an event that the spin loop checks at least every SPIN_TIMEOUT seconds.
@@ -375,7 +373,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parse_arguments(argv)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 — e.g. a params file that does not parse: one line, not a traceback
-        print(f"{EXECUTABLE}: error: {_rcl_message(str(exc))}", file=sys.stderr)
+        print(f"{EXECUTABLE}: error: {conv.rcl_message(str(exc))}", file=sys.stderr)
         return EXIT_CONFIG_ERROR
     node: InverseDynamicsNode | None = None
     executor: Executor | None = None

@@ -20,6 +20,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -38,6 +39,8 @@ Rows = NDArray[np.uint8]
 
 _U32 = struct.Struct("<I")
 _I32 = struct.Struct("<i")
+_STAMP = struct.Struct("<iI")
+_F8 = np.dtype("<f8")
 
 
 class CdrError(ValueError):
@@ -308,9 +311,8 @@ def decode_jointstates(datas: Sequence[bytes]) -> DecodedBatch:
     return DecodedBatch(count, groups, errors)
 
 
-@dataclass(frozen=True)
-class JointStateValues:
-    """One decoded JointState."""
+class JointStateValues(NamedTuple):
+    """One decoded JointState (a NamedTuple, not a dataclass: it is made per message at 1 kHz, in a third of the time)."""
 
     stamp_ns: int
     frame_id: str
@@ -326,6 +328,49 @@ def decode_jointstate(raw: bytes | memoryview) -> JointStateValues:
     rows = np.frombuffer(bytes(raw[: layout.size]), np.uint8).reshape(1, layout.size)
     g = _group(rows, np.zeros(1, dtype=np.int64), layout)
     return JointStateValues(int(g.stamp_ns[0]), layout.frame_id, layout.names, g.position[0], g.velocity[0], g.effort[0])
+
+
+class JointStateReader:
+    """Serialized JointStates one at a time, for a live subscription: the layout of the last message is kept.
+
+    A message with that layout costs a size check, a byte comparison and three array views (≈2 µs, against ≈12 µs
+    for rclpy's deserialization into a message object); another layout is parsed (and kept) instead. The arrays
+    returned are read-only views of `raw`, valid as long as it is.
+    """
+
+    def __init__(self) -> None:
+        self._layout: JointStateLayout | None = None
+        self._prefix = b""  # the bytes from the frame_id to the position count: layout, and usually padding too
+        self._counts: tuple[bytes, ...] = ()  # the velocity and effort counts, which come after the prefix
+        self._fixed: tuple[tuple[int, int, bytes], ...] = ()
+
+    def read(self, raw: bytes) -> JointStateValues:
+        """The message's values; CdrError if `raw` is not a little-endian CDR JointState."""
+        layout = self._layout
+        if layout is None or len(raw) != layout.size or not self._same_layout(raw, layout):
+            layout = self._adopt(raw)
+        sec, nanosec = _STAMP.unpack_from(raw, STAMP.start)
+        p, v, e = layout.position, layout.velocity, layout.effort
+        return JointStateValues(
+            sec * 1_000_000_000 + nanosec, layout.frame_id, layout.names,
+            np.frombuffer(raw, _F8, p.count, p.offset), np.frombuffer(raw, _F8, v.count, v.offset),
+            np.frombuffer(raw, _F8, e.count, e.offset),
+        )  # fmt: skip
+
+    def _same_layout(self, raw: bytes, layout: JointStateLayout) -> bool:
+        v, e = layout.velocity.count_at, layout.effort.count_at
+        if raw[STAMP.stop : layout.position.count_at + 4] == self._prefix and raw[:2] == CDR_LE:
+            return raw[v : v + 4] == self._counts[0] and raw[e : e + 4] == self._counts[1]
+        # Padding bytes may differ (Fast DDS leaves them as they were): compare exactly the layout's bytes.
+        return all(raw[a:b] == expected for a, b, expected in self._fixed)
+
+    def _adopt(self, raw: bytes) -> JointStateLayout:
+        layout = parse_layout(raw)
+        self._layout = layout
+        self._prefix = raw[STAMP.stop : layout.position.count_at + 4]
+        self._counts = tuple(raw[s.count_at : s.count_at + 4] for s in (layout.velocity, layout.effort))
+        self._fixed = tuple((a, b, raw[a:b]) for a, b in layout.fixed)
+        return layout
 
 
 # ---------------------------------------------------------------------------------------------- encoding
