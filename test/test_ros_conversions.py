@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 
 from robot_dynamics import load_model
 from robot_dynamics.errors import ModelError
@@ -25,7 +26,9 @@ from robot_dynamics.ros.conversions import (
     joint_state_arrays,
     joint_state_from_arrays,
     read_joint_state,
+    read_joint_values,
 )
+from robot_dynamics.ros.jointstate_cdr import CdrError, JointStateReader, decode_jointstate
 from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, TimingWindow, percentiles_us
 from robot_dynamics.ros.parameters import ConfigError, RuntimeConfig, apply_to_model, resolve_model_file
 from robot_dynamics.ros.processes import ament_prefixes
@@ -103,6 +106,9 @@ def test_read_joint_state_rejects_with_a_reason(build, reason, needle):
     r = read_joint_state(build(), JointMatcher(["j1", "j2"]), effort_is_acceleration=True)
     assert isinstance(r, Rejection) and r.reason == reason
     assert needle in r.detail
+    # The node's path: the same message as CDR bytes, decoded without a message object, gets the same verdict.
+    values = JointStateReader().read(bytes(serialize_message(build())))
+    assert read_joint_values(values, JointMatcher(["j1", "j2"]), effort_is_acceleration=True) == r
 
 
 def test_read_joint_state_ignores_bad_values_of_extra_joints_and_needs_no_effort_when_not_reading_qdd():
@@ -261,6 +267,58 @@ def test_reads_rosbags_style_messages_too(arm):
     ev = FeedforwardPipeline(arm).evaluate(msg)
     assert ev.stamp_ns == 3 * NS + 4
     assert np.allclose(ev.command, arm.inverse_dynamics([0.3, -0.7], [1.1, -0.4], [0.5, 2.0]).total, atol=1e-12)
+
+
+def test_the_serialized_path_equals_the_message_path_bit_for_bit(arm):
+    """evaluate_serialized (the node's raw subscription) gives evaluate's Evaluation for the same message."""
+    rng = np.random.default_rng(3)
+    p_msg, p_raw = FeedforwardPipeline(arm, joints=["joint2", "joint1"]), FeedforwardPipeline(arm, joints=["joint2", "joint1"])
+    layouts = [["joint1", "joint2"], ["extra", "joint2", "joint1"], ["joint2", "joint1"]]
+    for k in range(12):  # layouts alternate, so the reader re-parses and switches back
+        names = layouts[k % 3]
+        msg = state_msg(names, rng.uniform(-2, 2, len(names)), rng.uniform(-2, 2, len(names)), rng.uniform(-2, 2, len(names)), stamp_ns=k * NS + 7)
+        msg.header.frame_id = "base" if k % 2 else ""
+        a, b = p_msg.evaluate(msg), p_raw.evaluate_serialized(bytes(serialize_message(msg)))
+        assert a.stamp_ns == b.stamp_ns and a.frame_id == b.frame_id
+        for name in ("position", "velocity", "acceleration", "command"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+        assert a.terms.total.tobytes() == b.terms.total.tobytes()
+
+
+def test_the_serialized_path_falls_back_to_rclpy_and_rejects_what_neither_reads(arm):
+    from bagutil import typestore
+
+    ts = typestore()
+    msg = state_msg(["joint1", "joint2"], [0.3, -0.7], [1.1, -0.4], [0.5, 2.0])
+    T = ts.types["sensor_msgs/msg/JointState"]
+    big_endian = bytes(ts.serialize_cdr(ts.deserialize_cdr(bytes(serialize_message(msg)), T.__msgtype__), T.__msgtype__, little_endian=False))
+    with pytest.raises(CdrError, match="not little-endian"):
+        JointStateReader().read(big_endian)
+    p = FeedforwardPipeline(arm)
+    assert p.evaluate_serialized(big_endian).command.tobytes() == p.evaluate(msg).command.tobytes()
+    for garbage in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40):
+        r = p.evaluate_serialized(garbage)
+        assert isinstance(r, Rejection) and r.reason == Reason.UNDECODABLE and f"{len(garbage)} bytes" in r.detail
+
+
+def test_the_reader_keeps_a_layout_but_never_trusts_it_blindly():
+    names = ["a", "bb", "c"]
+    raw = bytearray(serialize_message(state_msg(names, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0], stamp_ns=3 * NS + 9)))
+    reader = JointStateReader()
+    first = reader.read(bytes(raw))
+    assert first.names == tuple(names) and first.stamp_ns == 3 * NS + 9 and first.effort.tolist() == [7.0, 8.0, 9.0]
+    # encapsulation 4, stamp 8, frame_id "" (length 4, NUL 1), 3 padding, name count 4, "a" (length 4, "a\0" 2):
+    padding = 4 + 8 + 5 + 3 + 4 + 6  # then 2 bytes of padding before the length of "bb"
+    assert raw[padding] == 0
+    raw[padding] = 0xAA  # Fast DDS may leave padding as it found it: still the same layout
+    assert reader.read(bytes(raw)).position.tolist() == [1.0, 2.0, 3.0]
+    same_size = bytes(serialize_message(state_msg(["c", "bb", "a"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0])))
+    assert len(same_size) == len(raw) and reader.read(same_size).names == ("c", "bb", "a")
+    no_effort = bytes(serialize_message(state_msg(names, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [])))
+    got, ref = reader.read(no_effort), decode_jointstate(no_effort)
+    assert got.names == ref.names and got.velocity.tolist() == ref.velocity.tolist() == [4.0, 5.0, 6.0] and got.effort.size == 0
+    with pytest.raises(CdrError, match="truncated"):
+        reader.read(bytes(raw[:-9]))
 
 
 # ---------------------------------------------------------------------------------------------- parameters
