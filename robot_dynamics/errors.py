@@ -12,6 +12,7 @@ class ModelError(ValueError):
 
     def __init__(self, message: str, *, source: str | None = None) -> None:
         self.source = source
+        self.detail = message  # without the source, for a caller that names the source its own way
         super().__init__(f"{source}: {message}" if source else message)
 
 

@@ -227,6 +227,7 @@ class RobotModel:
         self._payload: RigidBody | None = None
         self._friction = Friction(np.zeros(n), np.zeros(n))
         self._wrench = Wrench(np.zeros(3), np.zeros(3))
+        self._loads_cache: tuple[Chain, Friction, Wrench, Vector] | None = None
         self.set_gravity(gravity)
         self._chain = self._build_chain()
 
@@ -338,7 +339,7 @@ class RobotModel:
         if method == "fast":
             q, qd, qdd = self._states(q, qd, qdd, finite=False)
             try:  # the compiled kernel checks finiteness itself, so the good path pays for it once
-                terms = fast.feedforward_terms(self._chain, q, qd, qdd, self._friction.table, self._wrench.vector)
+                terms = fast.feedforward_terms(self._chain, q, qd, qdd, self._loads())
             except StateError:
                 self._states(q, qd, qdd)  # names the offending array
                 raise
@@ -380,7 +381,7 @@ class RobotModel:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
         zero = np.zeros_like(q)
-        return fast.feedforward_terms(self._chain, q, zero, zero, self._friction.table, self._wrench.vector)[4]
+        return fast.feedforward_terms(self._chain, q, zero, zero, self._loads())[4]
 
     def _jacobian_external_term(self, q: Vector) -> Vector:
         """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
@@ -390,6 +391,14 @@ class RobotModel:
         return np.einsum("...ij,...i->...j", J, w)
 
     # ------------------------------------------------------------------ internals
+    def _loads(self) -> Vector:
+        """fast.loads for the current chain, friction and wrench: built once for each combination of them (every
+        setter replaces one of the three objects, so identity tells whether the cached vector still describes them)."""
+        c = self._loads_cache
+        if c is None or c[0] is not self._chain or c[1] is not self._friction or c[2] is not self._wrench:
+            c = self._loads_cache = (self._chain, self._friction, self._wrench, fast.loads(self._chain, self._friction.table, self._wrench.vector))
+        return c[3]
+
     def _build_chain(self) -> Chain:
         bodies = list(self._bodies)
         if self._payload is not None:

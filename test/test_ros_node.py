@@ -505,6 +505,8 @@ def test_sim_time_stamps_are_copied_and_age_and_diagnostics_use_the_sim_clock(ar
         (["--params-file", ARM_PARAMS, "-p", "robot_description:=<robot/>"], "robot_description and model_file are both set"),
         (["-p", "robot_description:=not xml"], "robot_description parameter: not URDF XML"),
         (["--params-file", "/no/such/params.yaml"], "params.yaml"),
+        # a params file given as the model: the file is named once, then what is wrong in it
+        (["-p", f"model_file:={ARM_PARAMS}"], f"error: model_file '{ARM_PARAMS}': the file: unknown field '/**'"),
     ],
 )
 def test_a_bad_model_or_parameter_at_start_up_is_one_line_and_a_non_zero_exit(ros_env, args, needle):

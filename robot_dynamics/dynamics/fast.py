@@ -63,9 +63,10 @@ _LINK_COLUMNS = 27
 _WORK_COLUMNS = 22
 # Rows of a terms kernel's output block: D q̈, h, C; [their sum]; or D q̈, h, C, τ_f, Jᵀw, their sum.
 _TERMS, _TERMS_AND_SUM, _FEEDFORWARD = 3, 4, 6
-# The friction table (n, 3) has columns (viscous, coulomb, smoothing); the wrench vector (7,) is (f, m, in_tip),
+# The loads vector of the 6-row kernels, one array (each array a call unboxes costs time at 1 kHz):
+# [the tip frame in M_n (3x4, row-major) | wrench f, m, in_tip | per joint: viscous, coulomb, smoothing],
 # in_tip = 1.0 when (f, m) are given in the tip frame, 0.0 in the base frame.
-_WRENCH_IN_TIP = 6
+_LOAD_TIP, _LOAD_WRENCH, _LOAD_FRICTION = 0, 12, 19
 _AXIS_TOLERANCE = 1e-9
 
 
@@ -292,9 +293,9 @@ def _all_finite(x):
 
 
 @njit(cache=True, fastmath=False)
-def _check_states(n, q, qd, qdd, out, friction, wrench):
+def _check_states(n, q, qd, qdd, out, loads):
     """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (3, 4 or 6, …, n),
-    and, for 6 rows, the friction table is (n, 3) and the wrench (7,).
+    and, for 6 rows, `loads` has its 19 + 3n values.
 
     The kernels do no bounds checks, so the shapes are checked here whoever the caller is.
     """
@@ -303,8 +304,8 @@ def _check_states(n, q, qd, qdd, out, friction, wrench):
     rows = out.shape[0]
     if out.shape[1:] != q.shape or not (rows == _TERMS or rows == _TERMS_AND_SUM or rows == _FEEDFORWARD):
         raise StateError("the output block does not fit the states")
-    if rows == _FEEDFORWARD and (friction.shape != (n, 3) or wrench.shape != (7,)):
-        raise StateError("the friction table must be (n, 3) and the wrench (7,)")
+    if rows == _FEEDFORWARD and loads.shape[0] != _LOAD_FRICTION + 3 * n:
+        raise StateError("the loads vector must have 19 + 3n values (see fast.loads)")
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(qdd)):
         raise StateError("q, qd or qdd contains NaN or Inf")
 
@@ -409,40 +410,42 @@ def _terms_into(links, gravity, q, qd, qdd, s, out, work):
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _friction_into(friction, qd, s, out):
+def _friction_into(n, loads, qd, s, out):
     """out[3, s] ← τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
-    for k in range(friction.shape[0]):
-        viscous, coulomb = friction[k, 0], friction[k, 1]
+    for k in range(n):
+        at = _LOAD_FRICTION + 3 * k
+        viscous, coulomb = loads[at], loads[at + 1]
         value = 0.0
         if viscous != 0.0 or coulomb != 0.0:
             x = _at(qd, s, k)
-            value = viscous * x + coulomb * np.tanh(x / friction[k, 2])
+            value = viscous * x + coulomb * np.tanh(x / loads[at + 2])
         _put(out, 3, s, k, value)
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _external_into(M, tip, wrench, work, s, out):
+def _external_into(n, M, loads, work, s, out):
     """out[4, s] ← Jᵀw = (v_k + ω_k × p)·f + ω_k·m, with p the tip origin, Δ_k = (ω_k, v_k) from work[k, :6]
     and w = (f, m) turned into the base frame (R_tip f, R_tip m) when it is given in the tip frame."""
-    n = work.shape[0]
-    f = (wrench[0], wrench[1], wrench[2])
-    m = (wrench[3], wrench[4], wrench[5])
+    w = _LOAD_WRENCH
+    f = (loads[w], loads[w + 1], loads[w + 2])
+    m = (loads[w + 3], loads[w + 4], loads[w + 5])
     if f == (0.0, 0.0, 0.0) and m == (0.0, 0.0, 0.0):
         for k in range(n):
             _put(out, 4, s, k, 0.0)
         return
+    tip = loads[_LOAD_TIP : _LOAD_TIP + 12]  # row-major 3x4: tip[4 r + c]
     p = (
-        M[0] * tip[0, 3] + M[1] * tip[1, 3] + M[2] * tip[2, 3] + M[3],
-        M[4] * tip[0, 3] + M[5] * tip[1, 3] + M[6] * tip[2, 3] + M[7],
-        M[8] * tip[0, 3] + M[9] * tip[1, 3] + M[10] * tip[2, 3] + M[11],
+        M[0] * tip[3] + M[1] * tip[7] + M[2] * tip[11] + M[3],
+        M[4] * tip[3] + M[5] * tip[7] + M[6] * tip[11] + M[7],
+        M[8] * tip[3] + M[9] * tip[7] + M[10] * tip[11] + M[11],
     )
-    if wrench[_WRENCH_IN_TIP] != 0.0:
-        R0 = (M[0] * tip[0, 0] + M[1] * tip[1, 0] + M[2] * tip[2, 0], M[0] * tip[0, 1] + M[1] * tip[1, 1] + M[2] * tip[2, 1],
-              M[0] * tip[0, 2] + M[1] * tip[1, 2] + M[2] * tip[2, 2])  # fmt: skip
-        R1 = (M[4] * tip[0, 0] + M[5] * tip[1, 0] + M[6] * tip[2, 0], M[4] * tip[0, 1] + M[5] * tip[1, 1] + M[6] * tip[2, 1],
-              M[4] * tip[0, 2] + M[5] * tip[1, 2] + M[6] * tip[2, 2])  # fmt: skip
-        R2 = (M[8] * tip[0, 0] + M[9] * tip[1, 0] + M[10] * tip[2, 0], M[8] * tip[0, 1] + M[9] * tip[1, 1] + M[10] * tip[2, 1],
-              M[8] * tip[0, 2] + M[9] * tip[1, 2] + M[10] * tip[2, 2])  # fmt: skip
+    if loads[w + 6] != 0.0:  # given in the tip frame: R_tip = R_M · tip[:, :3]
+        R0 = (M[0] * tip[0] + M[1] * tip[4] + M[2] * tip[8], M[0] * tip[1] + M[1] * tip[5] + M[2] * tip[9],
+              M[0] * tip[2] + M[1] * tip[6] + M[2] * tip[10])  # fmt: skip
+        R1 = (M[4] * tip[0] + M[5] * tip[4] + M[6] * tip[8], M[4] * tip[1] + M[5] * tip[5] + M[6] * tip[9],
+              M[4] * tip[2] + M[5] * tip[6] + M[6] * tip[10])  # fmt: skip
+        R2 = (M[8] * tip[0] + M[9] * tip[4] + M[10] * tip[8], M[8] * tip[1] + M[9] * tip[5] + M[10] * tip[9],
+              M[8] * tip[2] + M[9] * tip[6] + M[10] * tip[10])  # fmt: skip
         f = (_dot(R0, f), _dot(R1, f), _dot(R2, f))
         m = (_dot(R0, m), _dot(R1, m), _dot(R2, m))
     for k in range(n):
@@ -451,48 +454,57 @@ def _external_into(M, tip, wrench, work, s, out):
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, s, out, work):
+def _sample_into(links, gravity, loads, q, qd, qdd, s, out, work):
     """One sample's output block: the three Lagrange–Euler terms [and their sum]; with 6 rows also τ_f, Jᵀw and
     τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them)."""
     M = _terms_into(links, gravity, q, qd, qdd, s, out, work)
     if out.shape[0] == _FEEDFORWARD:
-        _friction_into(friction, qd, s, out)
-        _external_into(M, tip, wrench, work, s, out)
-        for k in range(links.shape[0]):
+        n = links.shape[0]
+        _friction_into(n, loads, qd, s, out)
+        _external_into(n, M, loads, work, s, out)
+        for k in range(n):
             total = _get(out, 0, s, k) + _get(out, 1, s, k) + _get(out, 2, s, k) + _get(out, 3, s, k) + _get(out, 4, s, k)
             _put(out, 5, s, k, total)
 
 
 @njit(cache=True, fastmath=False)
-def _terms_single(links, gravity, tip, friction, wrench, q, qd, qdd, out):
-    """out (rows, n) ← one state's block (see `_sample_into`)."""
+def _terms_single(links, gravity, q, qd, qdd, out):
+    """out (3 or 4, n) ← (D q̈, h, C[, their sum]) for one state."""
     n = links.shape[0]
-    _check_states(n, q, qd, qdd, out, friction, wrench)
-    _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, 0, out, np.empty((n, _WORK_COLUMNS)))
+    _check_states(n, q, qd, qdd, out, gravity)  # gravity: a stand-in for the loads, which 3 or 4 rows never read
+    _terms_into(links, gravity, q, qd, qdd, 0, out, np.empty((n, _WORK_COLUMNS)))
 
 
 @njit(cache=True, fastmath=False)
-def _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, start, stop):
+def _feedforward_single(links, gravity, loads, q, qd, qdd, out):
+    """out (6, n) ← (D q̈, h, C, τ_f, Jᵀw, τ) for one state."""
+    n = links.shape[0]
+    _check_states(n, q, qd, qdd, out, loads)
+    _sample_into(links, gravity, loads, q, qd, qdd, 0, out, np.empty((n, _WORK_COLUMNS)))
+
+
+@njit(cache=True, fastmath=False)
+def _terms_rows(links, gravity, loads, q, qd, qdd, out, start, stop):
     """out[:, s] ← sample s's block, for s in start..stop−1."""
     work = np.empty((links.shape[0], _WORK_COLUMNS))
     for s in range(start, stop):
-        _sample_into(links, gravity, tip, friction, wrench, q, qd, qdd, s, out, work)
+        _sample_into(links, gravity, loads, q, qd, qdd, s, out, work)
 
 
 @njit(cache=True, fastmath=False)
-def _terms_batch_serial(links, gravity, tip, friction, wrench, q, qd, qdd, out):
+def _terms_batch_serial(links, gravity, loads, q, qd, qdd, out):
     """out (rows, N, n) ← the blocks of N states, one thread."""
-    _check_states(links.shape[0], q, qd, qdd, out, friction, wrench)
-    _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, 0, q.shape[0])
+    _check_states(links.shape[0], q, qd, qdd, out, loads)
+    _terms_rows(links, gravity, loads, q, qd, qdd, out, 0, q.shape[0])
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def _terms_batch_parallel(links, gravity, tip, friction, wrench, q, qd, qdd, out, chunks):
+def _terms_batch_parallel(links, gravity, loads, q, qd, qdd, out, chunks):
     """out (rows, N, n) ← the blocks of N states, in `chunks` contiguous pieces over the thread pool."""
-    _check_states(links.shape[0], q, qd, qdd, out, friction, wrench)
+    _check_states(links.shape[0], q, qd, qdd, out, loads)
     N = q.shape[0]
     for c in prange(chunks):
-        _terms_rows(links, gravity, tip, friction, wrench, q, qd, qdd, out, c * N // chunks, (c + 1) * N // chunks)
+        _terms_rows(links, gravity, loads, q, qd, qdd, out, c * N // chunks, (c + 1) * N // chunks)
 
 
 # ====================================================================== the mass matrix
@@ -621,49 +633,57 @@ def _tip_pose_batch(links, tip, q, T):
 # ====================================================================== public API (numpy in, numpy out)
 def lagrange_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector) -> tuple[Vector, Vector, Vector]:
     """(D(q) q̈, h(q, q̇), C(q)) for one state (n,) or a batch (N, n) of C-contiguous float64 arrays (model.py's)."""
-    out = _terms(chain, q, qd, qdd, _TERMS, _NO_FRICTION, _NO_WRENCH)
+    out = _terms(chain, q, qd, qdd, _TERMS, None)
     return out[0], out[1], out[2]
 
 
 def lagrange_terms_and_sum(chain: Chain, q: Vector, qd: Vector, qdd: Vector) -> tuple[Vector, Vector, Vector, Vector]:
     """(D q̈, h, C, D q̈ + h + C): `lagrange_terms` and the sum of its three terms, added inside the kernel."""
-    out = _terms(chain, q, qd, qdd, _TERMS_AND_SUM, _NO_FRICTION, _NO_WRENCH)
+    out = _terms(chain, q, qd, qdd, _TERMS_AND_SUM, None)
     return out[0], out[1], out[2], out[3]
 
 
-def feedforward_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, friction: Matrix, wrench: Vector) -> tuple[Vector, ...]:
-    """(D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum.
+def loads(chain: Chain, friction: Matrix, wrench: Vector) -> Vector:
+    """The loads vector `feedforward_terms` reads: the chain's tip frame, the wrench and the friction coefficients.
 
     friction: (n, 3) rows (viscous, coulomb, smoothing), τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing);
     wrench: (7,) = (f, m, 1.0 if given in the tip frame else 0.0), the wrench the robot exerts at the tip origin.
     """
-    out = _terms(chain, q, qd, qdd, _FEEDFORWARD, friction, wrench)
+    d = derived(chain)
+    friction, wrench = np.asarray(friction, dtype=np.float64), np.asarray(wrench, dtype=np.float64)
+    if friction.shape != (d.dof, 3) or wrench.shape != (7,):
+        raise ModelError(f"loads: friction must be ({d.dof}, 3) and the wrench (7,), got {friction.shape} and {wrench.shape}")
+    return np.concatenate([d.tip.ravel(), wrench, friction.ravel()])
+
+
+def feedforward_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, loads: Vector) -> tuple[Vector, ...]:
+    """(D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum; `loads` from `loads(chain, friction, wrench)`."""
+    out = _terms(chain, q, qd, qdd, _FEEDFORWARD, loads)
     return out[0], out[1], out[2], out[3], out[4], out[5]
 
 
-# Stand-ins for the loads in the 3- and 4-row kernels, which never read them (numba needs arrays of the right type).
-_NO_FRICTION = np.zeros((0, 3))
-_NO_WRENCH = np.zeros(7)
-
-
-def _terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, rows: int, friction: Matrix, wrench: Vector) -> Matrix:
-    """The (rows, n) or (rows, N, n) output block."""
+def _terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, rows: int, loads: Vector | None) -> Matrix:
+    """The (rows, n) or (rows, N, n) output block; `loads` only for 6 rows."""
     try:  # the 1 kHz path: one cache lookup, one allocation, one compiled call
-        links, gravity, tip, n = chain._fast_derived  # type: ignore[attr-defined]
+        links, gravity, _, n = chain._fast_derived  # type: ignore[attr-defined]
     except AttributeError:
-        links, gravity, tip, n = derived(chain)
+        links, gravity, _, n = derived(chain)
     if q.ndim == 1:
         out = np.empty((rows, n))  # allocated here: cheaper than a new array returned by the kernel
-        _terms_single(links, gravity, tip, friction, wrench, q, qd, qdd, out)
+        if loads is None:
+            _terms_single(links, gravity, q, qd, qdd, out)
+        else:
+            _feedforward_single(links, gravity, loads, q, qd, qdd, out)
         return out
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
     out = np.empty((rows, q.shape[0], n))
+    loads = gravity if loads is None else loads  # a stand-in of the right type: 3 or 4 rows never read it
     if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
         with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
-            _terms_batch_parallel(links, gravity, tip, friction, wrench, q, qd, qdd, out, _chunks(q.shape[0]))
+            _terms_batch_parallel(links, gravity, loads, q, qd, qdd, out, _chunks(q.shape[0]))
     else:
-        _terms_batch_serial(links, gravity, tip, friction, wrench, q, qd, qdd, out)
+        _terms_batch_serial(links, gravity, loads, q, qd, qdd, out)
     return out
 
 
@@ -717,4 +737,4 @@ def _chunks(samples: int) -> int:
     return min(samples, 4 * get_num_threads())
 
 
-__all__ = ["Derived", "derived", "feedforward_terms", "lagrange_terms", "lagrange_terms_and_sum", "mass_matrix", "tip_jacobian", "tip_pose"]
+__all__ = ["Derived", "derived", "feedforward_terms", "lagrange_terms", "loads", "lagrange_terms_and_sum", "mass_matrix", "tip_jacobian", "tip_pose"]

@@ -250,8 +250,11 @@ def load_configured_model(config: StartupConfig, robot_description: str | None =
     except ConfigError:
         raise
     except ModelError as exc:
-        origin = where if text else f"model_file '{config.model_file}'"
-        raise ConfigError(f"{origin}: {exc}") from None
+        if text:
+            raise ConfigError(f"{where}: {exc.detail}") from None
+        # The resolved path is worth showing when it is not what the parameter says (a package:// URI).
+        resolved = f" ({exc.source})" if exc.source and config.model_file.startswith("package://") else ""
+        raise ConfigError(f"model_file '{config.model_file}'{resolved}: {exc.detail}") from None
 
 
 # ---------------------------------------------------------------------------------------------- runtime config
