@@ -197,7 +197,16 @@ def role_receiver(args: argparse.Namespace) -> int:
     m = min(n[0], len(index))
     np.savez(args.output, index=index[:m], arrival=arrival[:m], unmatched=n[1])
     print("saved", flush=True)
-    os._exit(0)  # the EventsExecutor's teardown can hang in these wheels; the results are on disk
+    # A participant that vanishes without saying so stays in its peers' tables until its lease ends (20 s) and
+    # was seen to slow the next runs' discovery; so leave cleanly, with os._exit only if the EventsExecutor's
+    # teardown hangs (as it can in these wheels): the results are on disk already.
+    watchdog = threading.Timer(3.0, lambda: os._exit(0))
+    watchdog.daemon = True
+    watchdog.start()
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
 
 
 def make_receiver_executor(kind: str) -> Any:
@@ -253,6 +262,7 @@ class RunResult:
     publish_rate_hz: float
     stop_s: float  # SIGINT to exit
     others_cpu: float  # CPUs' worth of time that processes outside this run used meanwhile (the machine is shared)
+    cpu_us_per_input: float  # CPU time of the node (or relay) process, all its threads, per measured input
     exit_code: int | None
 
 
@@ -314,7 +324,10 @@ def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], wo
         under_test.start()
         ours = [p.pid for p in processes]
         load0 = cpu_seconds(ours)
+        time.sleep(max(0.0, args.warmup - (time.time_ns() - started_ns) / NS))  # into the measured window
+        own0 = cpu_seconds([under_test.pid])[1]
         wait_for_line(publisher, "done", args.count / args.rate + 120)
+        own1 = cpu_seconds([under_test.pid])[1]
         load1 = cpu_seconds(ours)
         others_cpu = max(0.0, ((load1[0] - load0[0]) - (load1[1] - load0[1])) / max(load1[2] - load0[2], 1e-9))
         time.sleep(0.5)  # the last outputs in flight
@@ -348,7 +361,7 @@ def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], wo
         kind=kind, index=i, sent=sent, received=received, lost=sent - received, unmatched=int(rec["unmatched"]),
         p50_ms=float(pct[0]), p99_ms=float(pct[1]), max_ms=float(np.max(lat)) if len(lat) else float("nan"),
         first_output_s=float(first_output_s), ready_s=ready_s, publish_rate_hz=args.count / publish_seconds, stop_s=stop_s,
-        others_cpu=others_cpu, exit_code=code,
+        others_cpu=others_cpu, cpu_us_per_input=(own1 - own0) / sent * 1e6, exit_code=code,
     )
 
 
@@ -384,13 +397,14 @@ def orchestrate(args: argparse.Namespace) -> int:
               f"(spin); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
               f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
         print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
-              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10}")
+              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12}")
         for i in range(args.runs):
             for kind in ("node", "relay"):
                 r = one_run(kind, i, args, env, work)
                 results.append(r)
                 print(f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
-                      f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} {r.exit_code!s:>4} {r.others_cpu:10.2f}", flush=True)
+                      f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} {r.exit_code!s:>4} {r.others_cpu:10.2f} "
+                      f"{r.cpu_us_per_input:12.0f}", flush=True)
     node = [r for r in results if r.kind == "node"]
     relay = [r for r in results if r.kind == "relay"]
     p50_ratios = [n.p50_ms / r.p50_ms for n, r in zip(node, relay)]
@@ -401,8 +415,11 @@ def orchestrate(args: argparse.Namespace) -> int:
     print(f"medians: node p50 {med(r.p50_ms for r in node):.3f} ms, p99 {med(r.p99_ms for r in node):.3f} ms; "
           f"relay p50 {med(r.p50_ms for r in relay):.3f} ms, p99 {med(r.p99_ms for r in relay):.3f} ms")
     print(f"lost: node {sum(r.lost for r in node)} of {sum(r.sent for r in node)}, relay {sum(r.lost for r in relay)} of "
-          f"{sum(r.sent for r in relay)}; node start to ready: {', '.join(f'{r.ready_s:.2f}' for r in node)} s, "
-          f"to first output: {', '.join(f'{r.first_output_s:.2f}' for r in node)} s")
+          f"{sum(r.sent for r in relay)}; CPU per input: node {med(r.cpu_us_per_input for r in node):.0f} µs, relay "
+          f"{med(r.cpu_us_per_input for r in relay):.0f} µs (medians)")
+    print(f"start: node to ready (its own start-up) {', '.join(f'{r.ready_s:.2f}' for r in node)} s; to first output "
+          f"{', '.join(f'{r.first_output_s:.2f}' for r in node)} s; relay to first output "
+          f"{', '.join(f'{r.first_output_s:.2f}' for r in relay)} s (beyond start-up: DDS discovery, the same for both)")
     verdict = {
         "p50 ratio <= 1.2": med(p50_ratios) <= 1.2,
         "p99 ratio <= 1.2": med(p99_ratios) <= 1.2,

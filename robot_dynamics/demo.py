@@ -210,6 +210,7 @@ class DemoClient:
         self.executor = make_executor("events", self.context)
         self.executor.add_node(self.node)
         self.received = Received()
+        self.handshakes = 0  # copies of the first sample sent until the node answered one (counted by the node too)
         r = self.received
         reliable = 100  # depth; reliable and volatile, like the node's defaults
         self.publisher = self.node.create_publisher(JointState, f"{NAMESPACE}/joint_states", reliable)
@@ -256,6 +257,7 @@ class DemoClient:
         end = time.monotonic() + CONNECT_TIMEOUT
         while not self.received.complete(stamp):
             self.publisher.publish(first)
+            self.handshakes += 1
             try:
                 self.spin_until(lambda: self.received.complete(stamp), 0.5, node, "waiting for the first output")
             except RuntimeError:
@@ -289,7 +291,8 @@ class DemoClient:
             pass  # report what arrived; the count below says what did not
         self._show(table, stamps, samples, start_ns, force=True)
         try:  # the node's next 1 Hz diagnostics, with every input counted
-            self.spin_until(lambda: _diag_received(self.received.diagnostics) >= len(stamps), 3.0, node, "waiting for diagnostics")
+            every = len(stamps) + self.handshakes
+            self.spin_until(lambda: _diag_received(self.received.diagnostics) >= every, 3.0, node, "waiting for diagnostics")
         except RuntimeError:
             pass  # reported without them
         return self._report(model, samples, stamps, start_ns, args)
@@ -333,7 +336,8 @@ class DemoClient:
             totals = {kv.key: kv.value for kv in last.status[0].values}
             print(f"  node diagnostics: input {d.get('input rate (Hz)')} Hz; input → effort_commands published p50 "
                   f"{d.get('compute time p50 (us)')} µs, p99 {d.get('compute time p99 (us)')} µs; received "
-                  f"{totals.get('messages received')}, rejected {totals.get('rejected')}, effort-limit clamps {totals.get('effort-limit clamps')}")
+                  f"{totals.get('messages received')} ({self.handshakes} of them the start-up handshake), rejected "
+                  f"{totals.get('rejected')}, effort-limit clamps {totals.get('effort-limit clamps')}")
         short = model.describe().replace(model.source, Path(model.source).name)
         out = plot_terms(args.plot, t, terms, model.joint_names, q=samples.q[ks], title=f"{short}\nfrom the inverse_dynamics node over DDS")
         print(f"  wrote {Path(out).resolve()}")

@@ -390,6 +390,18 @@ def test_diagnostics_count_rejections_by_reason(arm):
     assert int(after["messages processed"]) - int(before["messages processed"]) == 1
 
 
+def test_bytes_that_are_not_a_joint_state_are_dropped_as_undecodable(arm, arm_model):
+    """A raw publisher can put any bytes on the topic (rclpy publishes bytes as they are): counted, never a crash."""
+    before = arm.diagnostics()
+    arm.pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 40)
+    names, q, qd, qdd = GOOD
+    out = arm.send(arm.state(*GOOD))
+    assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
+    assert "dropped a joint_states message: undecodable: 44 bytes that are not a sensor_msgs/JointState" in arm.process.output()
+    after = arm.diagnostics(received_at_least=int(before["messages received"]) + 2)
+    assert int(after["rejected: undecodable"]) - int(before["rejected: undecodable"]) == 1
+
+
 def test_diagnostics_content(arm, arm_model):
     for _ in range(5):
         arm.send(arm.state(*GOOD))
@@ -561,6 +573,8 @@ def test_the_demo_runs_the_node_over_dds_and_writes_the_plot(ros_env, tmp_path):
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "100 of 100 inputs answered" in result.stdout and "= 0.0e+00 N·m" in result.stdout
+    counted = re.search(r"received (\d+) \((\d+) of them the start-up handshake\)", result.stdout)
+    assert counted and int(counted[1]) == 100 + int(counted[2]) >= 101, result.stdout  # every message the node saw
     assert plot.is_file() and plot.stat().st_size > 10_000
     leftovers = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):

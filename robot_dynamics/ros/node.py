@@ -188,12 +188,19 @@ class InverseDynamicsNode(Node):
             self._reject(Rejection(conv.Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
 
     def _publish_the_rest(self, result: Evaluation, pipeline: FeedforwardPipeline, pubs: Publishers) -> None:
-        """~/torques, the terms and the mass matrix: the same messages as conversions.build_outputs, as bytes."""
+        """~/torques, the terms and the mass matrix: the same messages as conversions.build_outputs, as bytes.
+
+        Only to topics with a matched subscriber: the outputs are volatile, so a message no one is matched to is
+        dropped by DDS anyway, and building it (D(q) included) would be most of the node's CPU per input.
+        """
         serialized = self._serialized
-        pubs.torques.publish(serialized.torques(result))
+        if pubs.torques.get_subscription_count():
+            pubs.torques.publish(serialized.torques(result))
         for name in result.published_terms:
-            pubs.terms[name].publish(serialized.term(result, name))
-        if pubs.mass_matrix is not None:
+            publisher = pubs.terms[name]
+            if publisher.get_subscription_count():
+                publisher.publish(serialized.term(result, name))
+        if pubs.mass_matrix is not None and pubs.mass_matrix.get_subscription_count():
             pubs.mass_matrix.publish(serialized.mass_matrix(pipeline.mass_matrix(result)))
 
     def _reject(self, rejection: Rejection) -> None:
