@@ -219,6 +219,49 @@ def make_receiver_executor(kind: str) -> Any:
     return SingleThreadedExecutor()
 
 
+# What the listener subscribes to: every output of the node but effort_commands (which the receiver takes).
+TERM_OUTPUTS = {
+    "torques": "sensor_msgs/msg/JointState", "inertia": "sensor_msgs/msg/JointState", "coriolis": "sensor_msgs/msg/JointState",
+    "gravity": "sensor_msgs/msg/JointState", "friction": "sensor_msgs/msg/JointState", "external": "sensor_msgs/msg/JointState",
+    "mass_matrix": "std_msgs/msg/Float64MultiArray",
+}
+
+
+def role_listener(args: argparse.Namespace) -> int:
+    """Take every term topic as bytes (as `ros2 bag record` does), count them per topic; in relay runs the same
+    subscriptions stay idle, so both kinds of run have the same processes."""
+    rclpy = init_rclpy()
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    stop = stop_event()
+    node = rclpy.create_node("bench_listener")
+    counts = dict.fromkeys(TERM_OUTPUTS, 0)
+
+    def counter(topic: str) -> Any:
+        def on_message(_raw: bytes) -> None:
+            counts[topic] += 1
+
+        return on_message
+
+    for topic, kind in TERM_OUTPUTS.items():
+        msg_type = Float64MultiArray if kind.startswith("std_msgs") else JointState
+        node.create_subscription(msg_type, f"/inverse_dynamics/{topic}", counter(topic), qos(args.reliability, args.depth), raw=True)
+    executor = make_receiver_executor(args.receiver_executor)
+    executor.add_node(node)
+    print("ready", flush=True)
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    print("counts " + json.dumps(counts), flush=True)
+    watchdog = threading.Timer(3.0, lambda: os._exit(0))
+    watchdog.daemon = True
+    watchdog.start()
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
 def role_relay(args: argparse.Namespace) -> int:
     """The baseline: copy each input's positions into a Float64MultiArray; rclpy's default executor and spin()."""
     import rclpy
@@ -263,6 +306,7 @@ class RunResult:
     stop_s: float  # SIGINT to exit
     others_cpu: float  # CPUs' worth of time that processes outside this run used meanwhile (the machine is shared)
     cpu_us_per_input: float  # CPU time of the node (or relay) process, all its threads, per measured input
+    term_messages_per_input: float  # messages the listener took on the term topics, per input (node: 7; relay: 0)
     exit_code: int | None
 
 
@@ -309,15 +353,19 @@ def node_ros_args(args: argparse.Namespace) -> list[str]:
 def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], work: Path) -> RunResult:
     tag = f"{kind}{i}"
     receiver = ManagedProcess(role_command("receiver", args, work / f"{tag}_received.npz", kind), env, work / f"{tag}_receiver.log")
+    listener = ManagedProcess(role_command("listener", args, work / "unused"), env, work / f"{tag}_listener.log") if args.listen else None
     publisher = ManagedProcess(role_command("publisher", args, work / f"{tag}_stamps.npy"), env, work / f"{tag}_publisher.log")
     if kind == "node":
         under_test = node_process(node_ros_args(args), env, work / f"{tag}_node.log")
     else:
         under_test = ManagedProcess(role_command("relay", args, work / "unused"), env, work / f"{tag}_relay.log")
-    processes = [receiver, publisher, under_test]
+    processes = [receiver, publisher, under_test] + ([listener] if listener else [])
     try:
         receiver.start()
         wait_for_line(receiver, "ready", 120)
+        if listener:
+            listener.start()
+            wait_for_line(listener, "ready", 60)
         publisher.start()
         wait_for_line(publisher, "ready", 60)
         started_ns = time.time_ns()
@@ -333,6 +381,8 @@ def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], wo
         time.sleep(0.5)  # the last outputs in flight
         code, stop_s = under_test.signal_and_wait(signal.SIGINT, timeout=5.0)
         receiver.signal_and_wait(signal.SIGINT, timeout=10.0)
+        if listener:
+            listener.signal_and_wait(signal.SIGINT, timeout=10.0)
     finally:
         for p in processes:
             p.stop()
@@ -362,7 +412,18 @@ def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], wo
         p50_ms=float(pct[0]), p99_ms=float(pct[1]), max_ms=float(np.max(lat)) if len(lat) else float("nan"),
         first_output_s=float(first_output_s), ready_s=ready_s, publish_rate_hz=args.count / publish_seconds, stop_s=stop_s,
         others_cpu=others_cpu, cpu_us_per_input=(own1 - own0) / sent * 1e6, exit_code=code,
+        term_messages_per_input=listened(listener) / args.count,
     )
+
+
+def listened(listener: ManagedProcess | None) -> int:
+    """How many term-topic messages the listener took in the whole run (0 without a listener)."""
+    if listener is None:
+        return 0
+    for line in listener.output().splitlines():
+        if line.startswith("counts "):
+            return sum(json.loads(line[len("counts "):]).values())
+    raise RuntimeError(f"the listener reported no counts:\n{listener.output()[-2000:]}")
 
 
 def cpu_seconds(pids: list[int]) -> tuple[float, float, float]:
@@ -397,14 +458,14 @@ def orchestrate(args: argparse.Namespace) -> int:
               f"(spin); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
               f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
         print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
-              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12}")
+              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}")
         for i in range(args.runs):
             for kind in ("node", "relay"):
                 r = one_run(kind, i, args, env, work)
                 results.append(r)
                 print(f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
                       f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} {r.exit_code!s:>4} {r.others_cpu:10.2f} "
-                      f"{r.cpu_us_per_input:12.0f}", flush=True)
+                      f"{r.cpu_us_per_input:12.0f} {r.term_messages_per_input:11.2f}", flush=True)
     node = [r for r in results if r.kind == "node"]
     relay = [r for r in results if r.kind == "relay"]
     p50_ratios = [n.p50_ms / r.p50_ms for n, r in zip(node, relay)]
@@ -449,10 +510,13 @@ def main() -> int:
                    help="the receiver's executor (the measuring instrument; default events: less overhead of its own)")
     p.add_argument("--fast-discovery", action="store_true",
                    help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
+    p.add_argument("--no-listener", dest="listen", action="store_false",
+                   help="leave the term topics without subscribers: the node then skips building them (it only builds "
+                   "what a subscriber is matched to); by default a listener takes every term topic")
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
     p.add_argument("--json", default="", help="also write the results here")
     # internal: the roles this script runs as subprocesses
-    p.add_argument("--role", choices=("publisher", "receiver", "relay"), help=argparse.SUPPRESS)
+    p.add_argument("--role", choices=("publisher", "receiver", "relay", "listener"), help=argparse.SUPPRESS)
     p.add_argument("--kind", choices=("node", "relay"), help=argparse.SUPPRESS)
     p.add_argument("--output", help=argparse.SUPPRESS)
     p.add_argument("--count", type=int, help=argparse.SUPPRESS)
@@ -460,7 +524,7 @@ def main() -> int:
     if args.quick:
         args.runs, args.duration = 1, 5.0
     if args.role:
-        return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay}[args.role](args)
+        return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay, "listener": role_listener}[args.role](args)
     args.warmup_count = int(round(args.warmup * args.rate))
     args.count = args.warmup_count + int(round(args.duration * args.rate))
     return orchestrate(args)
