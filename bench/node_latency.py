@@ -263,7 +263,8 @@ def role_listener(args: argparse.Namespace) -> int:
 
 
 def role_relay(args: argparse.Namespace) -> int:
-    """The baseline: copy each input's positions into a Float64MultiArray; rclpy's default executor and spin()."""
+    """The baseline: copy each input's positions into a Float64MultiArray; rclpy's default executor and spin()
+    (or, with --relay-executor events, the node's own executor and spin_once loop, for comparison)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
@@ -280,7 +281,13 @@ def role_relay(args: argparse.Namespace) -> int:
 
     node.create_subscription(JointState, "joint_states", relay, qos(args.reliability, args.depth))
     try:
-        rclpy.spin(node)
+        if args.relay_executor == "events":
+            executor = make_receiver_executor("events")
+            executor.add_node(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     node.destroy_node()
@@ -313,7 +320,7 @@ class RunResult:
 def role_command(role: str, args: argparse.Namespace, output: Path, kind: str = "") -> list[str]:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--role", role, "--output", str(output), "--count", str(args.count),
            "--rate", str(args.rate), "--reliability", args.reliability, "--depth", str(args.depth),
-           "--receiver-executor", args.receiver_executor]
+           "--receiver-executor", args.receiver_executor, "--relay-executor", args.relay_executor]
     return cmd + (["--kind", kind] if kind else [])
 
 
@@ -454,8 +461,8 @@ def orchestrate(args: argparse.Namespace) -> int:
         env = ros_environment(lease.domain_id, work / "ros_log", fast_discovery=args.fast_discovery)
         print(f"machine: {machine()}")
         print(f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after {args.warmup:g} s of warm-up; "
-              f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; relay: rclpy default executor "
-              f"(spin); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
+              f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; relay executor: {args.relay_executor}; "
+              f"term topics {'taken by a listener' if args.listen else 'without subscribers'}; receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
               f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
         print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
               f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}")
@@ -508,6 +515,9 @@ def main() -> int:
     p.add_argument("--executor", choices=("events", "single_threaded"), default="events", help="the node's executor (default events)")
     p.add_argument("--receiver-executor", choices=("single_threaded", "events"), default="events",
                    help="the receiver's executor (the measuring instrument; default events: less overhead of its own)")
+    p.add_argument("--relay-executor", choices=("single_threaded", "events"), default="single_threaded",
+                   help="the relay's executor (default: rclpy's default executor with spin(), the baseline the issue names; "
+                   "events: the node's own EventsExecutor in a spin_once loop)")
     p.add_argument("--fast-discovery", action="store_true",
                    help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
     p.add_argument("--no-listener", dest="listen", action="store_false",
