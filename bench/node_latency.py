@@ -17,12 +17,19 @@ the exact bytes of τ for every input (for the relay: of the positions), so late
 message, and any input without an output is lost. The first `--warmup` seconds are published before the measured
 window, with the node started right after the publisher: its start to first output is measured too.
 
-The machine is shared and noisy (a bare relay's p99 varied 1.7–11 ms between runs), so node and relay runs
+The node builds ~/torques, the term topics and ~/mass_matrix only for matched subscribers (they are volatile: an
+unmatched message is dropped by DDS anyway), so in these three processes they cost it nothing; `--listen-terms`
+adds a fourth process that takes all of them as bytes, the cost when someone records or inspects every term.
+`--relay-executor events` runs the relay on the node's own executor, to separate executor from node.
+
+The machine is shared and noisy (a bare relay's p99 varied 1.2–11 ms between runs), so node and relay runs
 alternate and the verdict is on medians of their ratios. Targets: median p50 and p99 ratios ≤ 1.2; the node loses
 no more than the relay; 0 lost with reliable QoS and a deep queue (the default here: reliable, depth 100); node
-start to first output ≤ 2 s. "others CPU" is how many CPUs' worth of time processes outside the run used meanwhile.
-`--fast-discovery` makes every process announce itself every 0.2 s instead of Fast DDS's 3 s: start to first
-output is then the node's own start-up, not the wait for the next DDS announcement.
+start to first output ≤ 2 s. "others CPU" is how many CPUs' worth of time processes outside the run used meanwhile;
+"CPU µs/input" the node's (or relay's) own CPU time, all threads, per measured input.
+Start to first output is the process's start-up plus DDS discovery, which here takes 0.1–3 s after a participant
+appears, for the relay as much as for the node: hence "ready" (the node's own start-up, to its log line) beside it.
+`--fast-discovery` makes every process announce itself every 0.2 s instead of Fast DDS's 3 s.
 """
 
 from __future__ import annotations
@@ -228,8 +235,8 @@ TERM_OUTPUTS = {
 
 
 def role_listener(args: argparse.Namespace) -> int:
-    """Take every term topic as bytes (as `ros2 bag record` does), count them per topic; in relay runs the same
-    subscriptions stay idle, so both kinds of run have the same processes."""
+    """--listen-terms: take every term topic as bytes (as `ros2 bag record` does), count them per topic; in relay
+    runs the same subscriptions stay idle, so both kinds of run have the same processes."""
     rclpy = init_rclpy()
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -520,9 +527,10 @@ def main() -> int:
                    "events: the node's own EventsExecutor in a spin_once loop)")
     p.add_argument("--fast-discovery", action="store_true",
                    help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
-    p.add_argument("--no-listener", dest="listen", action="store_false",
-                   help="leave the term topics without subscribers: the node then skips building them (it only builds "
-                   "what a subscriber is matched to); by default a listener takes every term topic")
+    p.add_argument("--listen-terms", dest="listen", action="store_true",
+                   help="add a listener process that takes every term topic (torques, the five terms, the mass matrix) as "
+                   "bytes, as `ros2 bag record` would: the node builds a term topic only for matched subscribers, so "
+                   "without it (the default, the issue's three processes) the term topics cost the node nothing")
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
     p.add_argument("--json", default="", help="also write the results here")
     # internal: the roles this script runs as subprocesses
