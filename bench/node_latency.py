@@ -204,9 +204,13 @@ def role_receiver(args: argparse.Namespace) -> int:
     m = min(n[0], len(index))
     np.savez(args.output, index=index[:m], arrival=arrival[:m], unmatched=n[1])
     print("saved", flush=True)
-    # A participant that vanishes without saying so stays in its peers' tables until its lease ends (20 s) and
-    # was seen to slow the next runs' discovery; so leave cleanly, with os._exit only if the EventsExecutor's
-    # teardown hangs (as it can in these wheels): the results are on disk already.
+    return leave_cleanly(rclpy, node, executor)
+
+
+def leave_cleanly(rclpy: Any, node: Any, executor: Any) -> int:
+    """Destroy the node and shut down, with os._exit if the EventsExecutor's teardown hangs (as it can in these
+    wheels; the results are out already). A participant that vanishes without saying so stays in its peers' tables
+    until its lease ends (20 s), and was seen to slow the discovery of the processes that came after it."""
     watchdog = threading.Timer(3.0, lambda: os._exit(0))
     watchdog.daemon = True
     watchdog.start()
@@ -260,13 +264,7 @@ def role_listener(args: argparse.Namespace) -> int:
     while not stop.is_set():
         executor.spin_once(timeout_sec=0.05)
     print("counts " + json.dumps(counts), flush=True)
-    watchdog = threading.Timer(3.0, lambda: os._exit(0))
-    watchdog.daemon = True
-    watchdog.start()
-    executor.shutdown(timeout_sec=1.0)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    return leave_cleanly(rclpy, node, executor)
 
 
 def role_relay(args: argparse.Namespace) -> int:

@@ -396,7 +396,8 @@ class RobotModel:
         setter replaces one of the three objects, so identity tells whether the cached vector still describes them)."""
         c = self._loads_cache
         if c is None or c[0] is not self._chain or c[1] is not self._friction or c[2] is not self._wrench:
-            c = self._loads_cache = (self._chain, self._friction, self._wrench, fast.loads(self._chain, self._friction.table, self._wrench.vector))
+            loads = fast.loads(self._chain, self._friction.table, self._wrench.vector)
+            c = self._loads_cache = (self._chain, self._friction, self._wrench, loads)
         return c[3]
 
     def _build_chain(self) -> Chain:

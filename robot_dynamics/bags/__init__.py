@@ -1,8 +1,8 @@
 """Bag tools and live inspection: `robot-dynamics replay | record | process | inspect`.
 
 - `bagfile`: rosbag2 reading with one-line errors, writing with bulk paths (rosbags underneath);
-- `jointstate_cdr`: JointState / Float64MultiArray CDR in bulk (numpy);
-- `batch`: the node's per-message pipeline for a batch of messages, same numbers and reasons;
+- `batch`: the node's per-message pipeline for a batch of messages, same numbers and reasons (CDR in bulk:
+  robot_dynamics.ros.jointstate_cdr);
 - `process`, `replay`, `record`, `inspect`: the subcommands (`commands` registers them);
 - `signals`: Ctrl-C / SIGTERM handling shared by the tools.
 

@@ -11,8 +11,8 @@ has 10⁵–10⁷ of them. `BatchEvaluator` gives the same results for a decoded
   code (same operations in the same order, so the same floats); a stamp that goes backwards is rejected with the
   node's own Rejection, made by a VelocityDifferentiator fed the two stamps;
 - the node's `model_terms` computes the terms for the whole batch (the compiled kernel's rows equal its
-  single-state results bit for bit, friction and the wrench term included); a row whose τ is not finite is rejected through `FeedforwardPipeline.evaluate_arrays`, and τ is reordered and clamped as
-  `evaluate_arrays` does.
+  single-state results bit for bit, friction and the wrench term included); a row whose τ is not finite is
+  rejected through `FeedforwardPipeline.evaluate_arrays`, and τ is reordered and clamped as `evaluate_arrays` does.
 
 What the node checks against its clock (max_input_age) has no meaning offline and is not applied.
 The batch differentiator and the layout-level validation belong next to their per-message forms in conversions.py;
@@ -29,7 +29,6 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from robot_dynamics.ros.jointstate_cdr import DecodedBatch, JointStateGroup
 from robot_dynamics.dynamics import fast
 from robot_dynamics.model import Terms
 from robot_dynamics.ros.conversions import (
@@ -43,6 +42,7 @@ from robot_dynamics.ros.conversions import (
     model_terms,
     read_joint_state,
 )
+from robot_dynamics.ros.jointstate_cdr import DecodedBatch, JointStateGroup
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]

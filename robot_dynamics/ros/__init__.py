@@ -5,6 +5,8 @@
   same two so that offline output equals the node's, bit for bit.
 - `parameters`: the node's parameters (declarations, descriptors, validation, applying them to a model).
 - `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray.
+- `jointstate_cdr`: JointState and Float64MultiArray CDR with numpy, no message objects: the node's input one message
+  at a time, and the bag tools' in bulk.
 - `serialized`: the node's output messages as bytes, filled into templates that rclpy serialized (cheap publishing).
 - `node`: `InverseDynamicsNode` and `main()` (the `inverse_dynamics_node` executable).
 - `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests.

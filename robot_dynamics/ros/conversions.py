@@ -1,7 +1,8 @@
 """JointState in, τ and its terms out: the message side of the node, shared with the bag tools.
 
 One input message goes through `FeedforwardPipeline.evaluate` (validation, name matching, acceleration source, the
-model, effort-limit clamping) to an `Evaluation` of plain arrays, or to a `Rejection` that says why not.
+model, effort-limit clamping) to an `Evaluation` of plain arrays, or to a `Rejection` that says why not; the node
+hands it the message's CDR bytes instead (`evaluate_serialized`: the same checks, no message object built).
 `build_outputs` (OutputBuilder) turns an Evaluation into the node's output messages; the node publishes the same
 messages pre-serialized (serialized.SerializedOutputs, whose templates are these messages serialized by rclpy).
 The node and the offline bag tools call exactly these, so a bag processed offline gives the same messages as the
@@ -396,7 +397,8 @@ class FeedforwardPipeline:
         try:
             msg = deserialize_message(raw, JointState)
         except Exception as exc:  # noqa: BLE001 — whatever rclpy raises for bytes that are not a JointState
-            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({rcl_message(str(exc)) or type(exc).__name__})")
+            why = rcl_message(str(exc)) or type(exc).__name__
+            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({why})")
         return self.evaluate(msg, now_ns)
 
     def _evaluate_state(self, state: JointInput | Rejection, now_ns: int | None) -> Evaluation | Rejection:

@@ -1,4 +1,5 @@
-"""sensor_msgs/JointState and std_msgs/Float64MultiArray in CDR, in bulk, with numpy.
+"""sensor_msgs/JointState and std_msgs/Float64MultiArray in CDR, with numpy: in bulk (the bag tools) and one
+JointState at a time (`JointStateReader`, the node's raw input). It imports no ROS module.
 
 A generic deserializer costs 20–40 µs per JointState here; but the messages of one bag nearly always share one
 layout (the same frame_id and joint names, the same array lengths), so every message has the same size and its
