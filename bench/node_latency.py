@@ -144,6 +144,8 @@ def stop_event() -> threading.Event:
 def role_publisher(args: argparse.Namespace) -> int:
     """Publish warmup + measured inputs at `rate`, stamped with the wall clock when published; save the stamps."""
     rclpy = init_rclpy()
+    from rclpy.duration import Duration
+
     from robot_dynamics.ros.conversions import joint_state_from_arrays
 
     stop = stop_event()
@@ -167,8 +169,12 @@ def role_publisher(args: argparse.Namespace) -> int:
         stamp.sec, stamp.nanosec = divmod(now, NS)
         stamps[k] = now
         pub.publish(messages[k])
+    elapsed = time.monotonic() - start
+    # The last inputs must reach the node before this participant goes (reliable: wait for the acknowledgements),
+    # or the run would count a message lost that the node never had a chance to see.
+    pub.wait_for_all_acked(Duration(seconds=2.0))
     np.save(args.output, stamps)
-    print(f"done {time.monotonic() - start:.3f}", flush=True)
+    print(f"done {elapsed:.3f}", flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

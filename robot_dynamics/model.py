@@ -128,12 +128,14 @@ class Friction:
     smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
 
     active: bool = field(init=False)  # decided once: the 1 kHz path must not re-scan the coefficients
-    table: Matrix = field(init=False, repr=False, compare=False)  # (n, 3): viscous, coulomb, smoothing (the kernel's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "active", bool(np.any(self.viscous) or np.any(self.coulomb)))
-        table = np.column_stack([self.viscous, self.coulomb, np.full(len(self.viscous), float(self.smoothing))])
-        object.__setattr__(self, "table", np.ascontiguousarray(table, dtype=np.float64))
+
+    def table(self, n: int) -> Matrix:
+        """(n, 3) rows (viscous, coulomb, smoothing), as the compiled kernel reads them (scalars apply to every joint)."""
+        viscous, coulomb = np.broadcast_to(self.viscous, n), np.broadcast_to(self.coulomb, n)
+        return np.column_stack([viscous, coulomb, np.full(n, float(self.smoothing))])
 
     def torque(self, qd: Vector) -> Vector:
         """τ_f for one state (n,) or a batch (N, n)."""
@@ -153,12 +155,13 @@ class Wrench:
     torque: Vector
     frame: WrenchFrame = "tip"
     active: bool = field(init=False)
-    vector: Vector = field(init=False, repr=False, compare=False)  # (7,): force, torque, 1.0 in the tip frame (the kernel's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "active", bool(np.any(self.force) or np.any(self.torque)))
-        in_tip = 1.0 if self.frame == "tip" else 0.0
-        object.__setattr__(self, "vector", np.concatenate([self.force, self.torque, [in_tip]]).astype(np.float64))
+
+    def vector(self) -> Vector:
+        """(7,) = (force, torque, 1.0 if in the tip frame else 0.0), as the compiled kernel reads it."""
+        return np.concatenate([np.ravel(self.force), np.ravel(self.torque), [1.0 if self.frame == "tip" else 0.0]]).astype(np.float64)
 
     def on_base(self, tip_rotation: Matrix) -> Vector:
         """w = (force, torque) in the base frame, given the tip's rotation R (one (3, 3) or a batch (N, 3, 3))."""
@@ -396,7 +399,7 @@ class RobotModel:
         setter replaces one of the three objects, so identity tells whether the cached vector still describes them)."""
         c = self._loads_cache
         if c is None or c[0] is not self._chain or c[1] is not self._friction or c[2] is not self._wrench:
-            loads = fast.loads(self._chain, self._friction.table, self._wrench.vector)
+            loads = fast.loads(self._chain, self._friction.table(self.dof), self._wrench.vector())
             c = self._loads_cache = (self._chain, self._friction, self._wrench, loads)
         return c[3]
 

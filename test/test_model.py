@@ -8,6 +8,7 @@ from chains import random_model, random_state
 
 import robot_dynamics
 from robot_dynamics import ModelError, RigidBody, RobotModel, StateError
+from robot_dynamics.model import Friction
 
 
 @pytest.fixture()
@@ -56,6 +57,12 @@ def test_gravity_changes_only_the_gravity_term(arm):
     assert after.gravity == pytest.approx(2 * before.gravity, rel=1e-12)
     assert after.inertia == pytest.approx(before.inertia, rel=1e-12)
     assert after.coriolis == pytest.approx(before.coriolis, rel=1e-12)
+
+
+def test_friction_of_scalars_applies_to_every_joint():
+    f = Friction(0.1, 0.2, smoothing=0.05)
+    assert f.table(3).tolist() == [[0.1, 0.2, 0.05]] * 3
+    assert f.torque(np.array([1.0, -1.0])) == pytest.approx([0.1 + 0.2 * np.tanh(20.0), -0.1 - 0.2 * np.tanh(20.0)])
 
 
 def test_friction_is_viscous_plus_smoothed_coulomb(arm):

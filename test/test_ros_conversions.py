@@ -9,7 +9,8 @@ import os
 
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 from robot_dynamics import load_model
 from robot_dynamics.errors import ModelError
@@ -296,9 +297,29 @@ def test_the_serialized_path_falls_back_to_rclpy_and_rejects_what_neither_reads(
         JointStateReader().read(big_endian)
     p = FeedforwardPipeline(arm)
     assert p.evaluate_serialized(big_endian).command.tobytes() == p.evaluate(msg).command.tobytes()
-    for garbage in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40):
+    for garbage in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40, b"\x00\x00\x00\x00" + b"\xff" * 40):  # LE, then BE
         r = p.evaluate_serialized(garbage)
         assert isinstance(r, Rejection) and r.reason == Reason.UNDECODABLE and f"{len(garbage)} bytes" in r.detail
+        assert not re.search(r"\.(c|cpp):\d+", r.detail)  # no C/C++ source locations in the warning
+
+
+def test_the_serialized_path_reads_strings_as_rclpy_does(arm):
+    """A NUL inside a name ends it, and a name that is not UTF-8 is rclpy's to decode: the same verdict either way."""
+    p = FeedforwardPipeline(arm)
+    raw = bytearray(serialize_message(state_msg(["joint1", "joint2"], [0.3, -0.7], [1.1, -0.4], [0.5, 2.0])))
+    with_nul = bytearray(raw)
+    at = with_nul.find(b"joint2")
+    with_nul[at + 4 : at + 6] = b"\0x"[:2]  # "join\0x": rclpy reads "join"
+    not_utf8 = bytearray(raw)
+    not_utf8[not_utf8.find(b"joint1")] = 0xFF
+    for data in (bytes(raw), bytes(with_nul), bytes(not_utf8)):
+        a, b = p.evaluate(deserialize_message(data, JointState)), p.evaluate_serialized(data)
+        assert type(a) is type(b)
+        if isinstance(a, Rejection):
+            assert (a.reason, a.detail) == (b.reason, b.detail)
+        else:
+            assert a.command.tobytes() == b.command.tobytes()
+    assert isinstance(p.evaluate_serialized(bytes(with_nul)), Rejection)  # "join" is not a joint of the arm
 
 
 def test_the_reader_keeps_a_layout_but_never_trusts_it_blindly():

@@ -20,7 +20,8 @@ Structure used for speed (none of it changes the numbers beyond rounding):
   joint, and link j's pseudo-inertia is stored in the joint frame M_j (after_j J_j after_jᵀ), so T_j is never formed.
 - Poses are 3x4 affine blocks held in registers as 12-tuples (row-major); vectors are 3-tuples. The larger helpers
   are `inline="always"`: left to LLVM they stay calls that pass tuples through memory (~30 % slower).
-- Everything a kernel reads about the chain is one (n, 27) table and the gravity vector, and outputs are allocated
+- Everything a kernel reads about the chain is one (n, 27) table and the gravity vector (the feedforward kernel,
+  which adds friction and Jᵀw, also one `loads` vector: tip frame, wrench, friction), and outputs are allocated
   by the caller: each array a numba call unboxes or returns costs 0.05–0.3 µs, which matters at 1 kHz.
 - The kernels check the states themselves (shapes agree, values finite; StateError otherwise): they do no bounds
   checks, and the check costs nanoseconds there against microseconds in numpy.

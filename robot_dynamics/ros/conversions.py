@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
 
 from robot_dynamics.model import RobotModel, Terms
-from robot_dynamics.ros.jointstate_cdr import CdrError, JointStateReader, JointStateValues
+from robot_dynamics.ros.jointstate_cdr import CdrError, CdrNotRead, JointStateReader, JointStateValues
 
 Vector = NDArray[np.float64]
 
@@ -381,13 +381,16 @@ class FeedforwardPipeline:
     def evaluate_serialized(self, raw: bytes, now_ns: int | None = None) -> Evaluation | Rejection:
         """`evaluate` for a serialized JointState (a raw subscription's bytes), decoded without a message object.
 
-        Bytes the fast reader does not take (another CDR flavour than little-endian XCDR1, say) go through rclpy's
-        own deserializer; bytes that neither can read are rejected as undecodable.
+        Bytes the fast reader does not take but that may be a JointState (big-endian or XCDR2 CDR, names that are not
+        UTF-8) go through rclpy's own deserializer; bytes that are no JointState are rejected as undecodable, with
+        the reader's reason (rclpy's would only add a line on stderr per message).
         """
         try:
             values = self._reader.read(raw)
-        except CdrError:
+        except CdrNotRead:
             return self._evaluate_undecoded(raw, now_ns)
+        except CdrError as exc:
+            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({exc})")
         state = read_joint_values(values, self.matcher, effort_is_acceleration=self._settings.acceleration_source == AccelerationSource.MESSAGE)
         return self._evaluate_state(state, now_ns)
 
@@ -593,8 +596,8 @@ def joint_state_arrays(msg: Any, names: Sequence[str]) -> tuple[Vector, Vector, 
 
 
 def rcl_message(text: str) -> str:
-    """rcl's error text in one line, without its ', at src/file.c:123' trail of C source locations."""
-    return re.sub(r",? at \S+\.c:\d+", "", " ".join(text.split()))
+    """rcl's error text in one line, without its ', at src/file.c:123' trail of C and C++ source locations."""
+    return re.sub(r",? at \S+\.(?:c|cc|cpp):\d+", "", " ".join(text.split()))
 
 
 def _quoted(names: Sequence[str], limit: int = 12) -> str:

@@ -48,6 +48,11 @@ class CdrError(ValueError):
     """Bytes that are not the expected message in little-endian CDR; the message says what is wrong."""
 
 
+class CdrNotRead(CdrError):
+    """Bytes that may well be a valid message this module does not read (big-endian or XCDR2, text that is not
+    UTF-8), as opposed to bytes that are no message at all: a general deserializer may still take them."""
+
+
 # ---------------------------------------------------------------------------------------------- layouts
 @dataclass(frozen=True)
 class Slot:
@@ -116,9 +121,9 @@ class _Cursor:
             raise CdrError(f"{what}: the string is not NUL-terminated")
         self.pos += length
         try:
-            return data[:-1].decode("utf-8")
+            return data[:-1].split(b"\0", 1)[0].decode("utf-8")  # an inner NUL ends the string, as in rclpy (C)
         except UnicodeDecodeError as exc:
-            raise CdrError(f"{what}: not UTF-8 ({exc.reason})") from None
+            raise CdrNotRead(f"{what}: not UTF-8 ({exc.reason})") from None
 
     def count(self, what: str, item_size: int) -> int:
         n = self.uint32(f"{what} count")
@@ -143,7 +148,7 @@ def _check_encapsulation(raw: bytes | memoryview) -> None:
     if len(raw) < ENCAPSULATION_SIZE + 8:
         raise CdrError(f"truncated: {len(raw)} bytes is shorter than the encapsulation header and a stamp")
     if bytes(raw[:2]) != CDR_LE:
-        raise CdrError(f"not little-endian CDR (encapsulation {bytes(raw[:2]).hex()}); only 0001 is read here")
+        raise CdrNotRead(f"not little-endian CDR (encapsulation {bytes(raw[:2]).hex()}); only 0001 is read here")
 
 
 def _merged(ranges: list[tuple[int, int]]) -> tuple[tuple[int, int], ...]:
@@ -334,7 +339,7 @@ def decode_jointstate(raw: bytes | memoryview) -> JointStateValues:
 class JointStateReader:
     """Serialized JointStates one at a time, for a live subscription: the layout of the last message is kept.
 
-    A message with that layout costs a size check, a byte comparison and three array views (≈2 µs, against ≈12 µs
+    A message with that layout costs a size check, a byte comparison and three array views (≈3 µs, against ≈12 µs
     for rclpy's deserialization into a message object); another layout is parsed (and kept) instead. The arrays
     returned are read-only views of `raw`, valid as long as it is.
     """
