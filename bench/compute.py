@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from machine import cpu_model  # bench/machine.py: python puts the script's folder on sys.path
+from machine import cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -61,13 +61,11 @@ class Robot:
 
 # ====================================================================== the robots
 def robot_data_dir() -> Path:
-    """example-robot-data's robots/ directory: the wheel installs it under the cmeel prefix, next to Pinocchio."""
-    prefix = Path(pin.__file__).resolve().parents[4]  # <prefix>/lib/pythonX.Y/site-packages/pinocchio/__init__.py
-    for root in (prefix, Path(sys.prefix)):
-        candidate = root / "share" / "example-robot-data" / "robots"
-        if candidate.is_dir():
-            return candidate
-    raise SystemExit("example-robot-data not found: pip install example-robot-data")
+    """example-robot-data's robots/ directory (bench/machine.py finds it)."""
+    found = robots_dir()
+    if found is None:
+        raise SystemExit("example-robot-data not found: pip install example-robot-data")
+    return found
 
 
 def two_link_urdf(L1: float = 0.5, L2: float = 0.4, m1: float = 3.0, m2: float = 2.0, r: float = 0.03) -> str:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from machine import PANDA_URDF, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -30,8 +31,6 @@ from sympy.core.cache import clear_cache  # noqa: E402
 
 from robot_dynamics import load_model  # noqa: E402
 from robot_dynamics.symbolic import ClosedForm, derive, render  # noqa: E402
-
-PANDA = "robots/panda_description/urdf/panda.urdf"
 
 
 def best(repeat: int, work: Callable[[], Any]) -> tuple[float, Any]:
@@ -69,12 +68,9 @@ def agrees(model: Any, form: ClosedForm, states: int = 10) -> float:
 
 
 def panda_path() -> Path | None:
-    """The Panda URDF of example-robot-data, if that package is installed."""
-    for base in map(Path, sys.path):
-        candidate = base / "cmeel.prefix" / "share" / "example-robot-data" / PANDA
-        if candidate.is_file():
-            return candidate
-    return None
+    """The Panda URDF of example-robot-data, if that package is installed (bench/machine.py finds it)."""
+    found = robots_dir()
+    return None if found is None else found / PANDA_URDF
 
 
 def cases(large: bool) -> list[tuple[str, Callable[[], Any], Any]]:

@@ -1,9 +1,12 @@
-"""What the benchmarks print about the machine they ran on (shared by the bench/ scripts)."""
+"""What the bench/ scripts share: what they print about the machine, and where example-robot-data's URDFs are."""
 
 from __future__ import annotations
 
 import platform
+import sys
 from pathlib import Path
+
+PANDA_URDF = "panda_description/urdf/panda.urdf"  # relative to example-robot-data's robots/ directory
 
 
 def cpu_model() -> str:
@@ -15,3 +18,16 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def robots_dir() -> Path | None:
+    """example-robot-data's robots/ directory (the wheel puts it under its cmeel prefix), or None if not installed.
+
+    A bench/test dependency only: the package itself never needs it.
+    """
+    for base in [Path(sys.prefix), *map(Path, sys.path)]:
+        for root in (base / "share", base / "cmeel.prefix" / "share"):
+            candidate = root / "example-robot-data" / "robots"
+            if (candidate / PANDA_URDF).is_file():
+                return candidate
+    return None

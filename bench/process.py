@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from machine import cpu_model  # bench/machine.py: python puts the script's folder on sys.path
+from machine import PANDA_URDF, cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -44,12 +44,11 @@ JOINTS = [f"panda_joint{k}" for k in range(1, 8)]
 
 
 def panda_urdf() -> Path:
-    """The Panda of the example-robot-data wheel (a bench/test dependency), under its cmeel prefix."""
-    for site in sys.path:
-        path = Path(site) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
-        if path.is_file():
-            return path
-    sys.exit("bench/process.py: the example-robot-data wheel (panda.urdf) is not installed in this environment")
+    """The Panda of the example-robot-data wheel (a bench/test dependency; bench/machine.py finds it)."""
+    found = robots_dir()
+    if found is None:
+        sys.exit("bench/process.py: the example-robot-data wheel (panda.urdf) is not installed in this environment")
+    return found / PANDA_URDF
 
 
 def generate_bag(path: Path, messages: int, storage: str) -> None:
