@@ -330,8 +330,7 @@ def test_the_reader_keeps_a_layout_but_never_trusts_it_blindly():
     assert first.names == tuple(names) and first.stamp_ns == 3 * NS + 9 and first.effort.tolist() == [7.0, 8.0, 9.0]
     # encapsulation 4, stamp 8, frame_id "" (length 4, NUL 1), 3 padding, name count 4, "a" (length 4, "a\0" 2):
     padding = 4 + 8 + 5 + 3 + 4 + 6  # then 2 bytes of padding before the length of "bb"
-    assert raw[padding] == 0
-    raw[padding] = 0xAA  # Fast DDS may leave padding as it found it: still the same layout
+    raw[padding] ^= 0xAA  # padding is left as the buffer had it (rclpy's serializer does too): still the same layout
     assert reader.read(bytes(raw)).position.tolist() == [1.0, 2.0, 3.0]
     same_size = bytes(serialize_message(state_msg(["c", "bb", "a"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0])))
     assert len(same_size) == len(raw) and reader.read(same_size).names == ("c", "bb", "a")
