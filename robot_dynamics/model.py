@@ -395,11 +395,11 @@ class RobotModel:
 
     # ------------------------------------------------------------------ internals
     def _loads(self) -> Vector:
-        """fast.loads for the current chain, friction and wrench: built once for each combination of them (every
+        """fast.feedforward_loads for the current chain, friction and wrench: built once for each combination of them (every
         setter replaces one of the three objects, so identity tells whether the cached vector still describes them)."""
         c = self._loads_cache
         if c is None or c[0] is not self._chain or c[1] is not self._friction or c[2] is not self._wrench:
-            loads = fast.loads(self._chain, self._friction.table(self.dof), self._wrench.vector())
+            loads = fast.feedforward_loads(self._chain, self._friction.table(self.dof), self._wrench.vector())
             c = self._loads_cache = (self._chain, self._friction, self._wrench, loads)
         return c[3]
 

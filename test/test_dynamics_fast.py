@@ -177,9 +177,9 @@ def test_feedforward_kernel_refuses_loads_of_the_wrong_shape():
     model = chain_model(14, 3)
     q, qd, qdd = state(14, 3)
     with pytest.raises(ModelError, match=r"friction must be \(3, 3\) and the wrench \(7,\), got \(2, 3\)"):
-        fast.loads(model.chain, np.zeros((2, 3)), np.zeros(7))
+        fast.feedforward_loads(model.chain, np.zeros((2, 3)), np.zeros(7))
     with pytest.raises(ModelError, match=r"got \(3, 3\) and \(6,\)"):
-        fast.loads(model.chain, np.zeros((3, 3)), np.zeros(6))
+        fast.feedforward_loads(model.chain, np.zeros((3, 3)), np.zeros(6))
     with pytest.raises(StateError, match=r"loads vector must have 19 \+ 3n values"):
         fast.feedforward_terms(model.chain, q, qd, qdd, np.zeros(19 + 3 * 2))
 

@@ -306,7 +306,7 @@ def _check_states(n, q, qd, qdd, out, loads):
     if out.shape[1:] != q.shape or not (rows == _TERMS or rows == _TERMS_AND_SUM or rows == _FEEDFORWARD):
         raise StateError("the output block does not fit the states")
     if rows == _FEEDFORWARD and loads.shape[0] != _LOAD_FRICTION + 3 * n:
-        raise StateError("the loads vector must have 19 + 3n values (see fast.loads)")
+        raise StateError("the loads vector must have 19 + 3n values (see fast.feedforward_loads)")
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(qdd)):
         raise StateError("q, qd or qdd contains NaN or Inf")
 
@@ -644,7 +644,7 @@ def lagrange_terms_and_sum(chain: Chain, q: Vector, qd: Vector, qdd: Vector) -> 
     return out[0], out[1], out[2], out[3]
 
 
-def loads(chain: Chain, friction: Matrix, wrench: Vector) -> Vector:
+def feedforward_loads(chain: Chain, friction: Matrix, wrench: Vector) -> Vector:
     """The loads vector `feedforward_terms` reads: the chain's tip frame, the wrench and the friction coefficients.
 
     friction: (n, 3) rows (viscous, coulomb, smoothing), τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing);
@@ -653,12 +653,12 @@ def loads(chain: Chain, friction: Matrix, wrench: Vector) -> Vector:
     d = derived(chain)
     friction, wrench = np.asarray(friction, dtype=np.float64), np.asarray(wrench, dtype=np.float64)
     if friction.shape != (d.dof, 3) or wrench.shape != (7,):
-        raise ModelError(f"loads: friction must be ({d.dof}, 3) and the wrench (7,), got {friction.shape} and {wrench.shape}")
+        raise ModelError(f"feedforward_loads: friction must be ({d.dof}, 3) and the wrench (7,), got {friction.shape} and {wrench.shape}")
     return np.concatenate([d.tip.ravel(), wrench, friction.ravel()])
 
 
 def feedforward_terms(chain: Chain, q: Vector, qd: Vector, qdd: Vector, loads: Vector) -> tuple[Vector, ...]:
-    """(D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum; `loads` from `loads(chain, friction, wrench)`."""
+    """(D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum; `loads` from `feedforward_loads`."""
     out = _terms(chain, q, qd, qdd, _FEEDFORWARD, loads)
     return out[0], out[1], out[2], out[3], out[4], out[5]
 
@@ -738,4 +738,7 @@ def _chunks(samples: int) -> int:
     return min(samples, 4 * get_num_threads())
 
 
-__all__ = ["Derived", "derived", "feedforward_terms", "lagrange_terms", "loads", "lagrange_terms_and_sum", "mass_matrix", "tip_jacobian", "tip_pose"]
+__all__ = [
+    "Derived", "derived", "feedforward_loads", "feedforward_terms", "lagrange_terms", "lagrange_terms_and_sum",
+    "mass_matrix", "tip_jacobian", "tip_pose",
+]  # fmt: skip
