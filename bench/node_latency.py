@@ -361,6 +361,7 @@ def node_ros_args(args: argparse.Namespace) -> list[str]:
         "qos.output.depth": args.depth,
         "qos.input.reliability": args.reliability,
         "qos.output.reliability": args.reliability,
+        "terms_decimation": args.terms_decimation,
     }
     ros_args = ["--params-file", str(PANDA_PARAMS)]
     for k, v in overrides.items():
@@ -473,7 +474,7 @@ def orchestrate(args: argparse.Namespace) -> int:
         print(f"machine: {machine()}")
         print(f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after {args.warmup:g} s of warm-up; "
               f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; relay executor: {args.relay_executor}; "
-              f"term topics {'taken by a listener' if args.listen else 'without subscribers'}; receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
+              f"term topics {'taken by a listener' if args.listen else 'without subscribers'} (terms_decimation {args.terms_decimation}); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
               f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
         print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
               f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}")
@@ -535,6 +536,8 @@ def main() -> int:
                    help="add a listener process that takes every term topic (torques, the five terms, the mass matrix) as "
                    "bytes, as `ros2 bag record` would: the node builds a term topic only for matched subscribers, so "
                    "without it (the default, the issue's three processes) the term topics cost the node nothing")
+    p.add_argument("--terms-decimation", type=int, default=1,
+                   help="the node's terms_decimation: term topics for every n-th input (default 1: every input)")
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
     p.add_argument("--json", default="", help="also write the results here")
     # internal: the roles this script runs as subprocesses

@@ -352,6 +352,8 @@ def test_runtime_config_checks_shapes_and_choices():
         ({"wrench.frame": "world"}, "wrench.frame must be one of tip, base"),
         ({"friction.viscous": [-1.0]}, "friction.viscous must be ≥ 0"),
         ({"wrench.force": [0.0, math.nan, 0.0]}, "wrench.force must be finite"),
+        ({"terms_decimation": 0}, "terms_decimation must be an integer ≥ 1; got 0"),
+        ({"terms_decimation": 2.5}, "terms_decimation must be an integer ≥ 1; got 2.5"),
     ):
         with pytest.raises(ConfigError, match=re.escape(needle)):
             base.with_changes(changes)

@@ -458,6 +458,7 @@ def test_friction_and_external_topics_appear_when_configured(arm, restore):
         ({"payload.inertia": [1.0, 0.0, 0.0, 1.0, 0.0, 5.0], "payload.mass": 1.0}, "not physically valid"),
         ({"model_file": "other.urdf"}, "read-only"),
         ({"differentiation.cutoff_frequency": 0.0}, "out of range"),
+        ({"terms_decimation": 0}, "out of range"),
     ],
 )
 def test_invalid_parameters_are_refused_and_change_nothing(arm, arm_model, restore, values, needle):
@@ -467,6 +468,26 @@ def test_invalid_parameters_are_refused_and_change_nothing(arm, arm_model, resto
     names, q, qd, qdd = GOOD
     if "payload.inertia" not in values:  # (payload.mass alone may have been accepted in that case; restore resets it)
         assert_outputs_equal_core(arm.send(arm.state(names, q, qd, qdd)), arm_model, arm.joints, q, qd, qdd)
+
+
+def test_terms_decimation_publishes_the_terms_of_every_nth_input_and_every_effort_command(arm, arm_model, restore):
+    assert all(r.successful for r in arm.set(terms_decimation=3))
+    try:
+        names, q, qd, qdd = GOOD
+        n_effort = len(arm.boxes["effort"])
+        stamps = [arm.next_stamp() for _ in range(4)]
+        for stamp in stamps[:3]:  # the first after the change goes out, the next two do not
+            arm.pub.publish(arm.state(names, q, qd, qdd, stamp_ns=stamp))
+        arm.probe.spin_until(lambda: len(arm.boxes["effort"]) >= n_effort + 3, what="three effort commands", process=arm.process)
+        out = arm.send(arm.state(names, q, qd, qdd, stamp_ns=stamps[3]))  # the fourth: terms again
+        assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
+        assert len(arm.boxes["effort"]) == n_effort + 4  # every input has its effort command
+        # per topic, messages arrive in order: the skipped ones would have come before the fourth's
+        for topic in ("torques", "inertia", "coriolis", "gravity"):
+            assert [arm._by_stamp(topic, s) is not None for s in stamps] == [True, False, False, True], topic
+        assert "terms_decimation 3" in arm.diagnostics()["settings"]
+    finally:
+        assert all(r.successful for r in arm.set(terms_decimation=1))
 
 
 def test_sim_time_stamps_are_copied_and_age_and_diagnostics_use_the_sim_clock(arm, arm_model, probe, restore):

@@ -172,6 +172,8 @@ def node_setup(options: NodeOptions) -> NodeSetup:
         raise ModelError(f"parameter {exc}") from None
     if runtime.max_input_age > 0:
         notes.append("max_input_age is ignored offline: it compares stamps with the node's clock")
+    if runtime.terms_decimation > 1:
+        notes.append("terms_decimation is ignored offline: every input's terms are written")
     return NodeSetup(pipeline, startup.publish_mass_matrix, startup.output_qos.depth, startup.output_qos.reliability, tuple(notes))
 
 

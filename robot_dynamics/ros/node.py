@@ -92,6 +92,7 @@ class InverseDynamicsNode(Node):
         self.stats = NodeStatistics()
         self.fatal_error: str | None = None  # set when the model from the topic is unusable: main exits with it
         self._throttle = Throttle(WARNING_PERIOD_NS)
+        self._terms_countdown = 0  # processed inputs until the next one whose term topics go out (terms_decimation)
         self._pipeline: FeedforwardPipeline | None = None
         self._outputs: Publishers | None = None
         self._description: str | None = None
@@ -178,7 +179,10 @@ class InverseDynamicsNode(Node):
                 return
             pubs.effort_commands.publish(self._serialized.effort_commands(result))
             t1 = time.perf_counter_ns()
-            self._publish_the_rest(result, pipeline, pubs)
+            self._terms_countdown -= 1
+            if self._terms_countdown <= 0:
+                self._terms_countdown = self.runtime.terms_decimation
+                self._publish_the_rest(result, pipeline, pubs)
             stats.processed(result.clamped, t1 - t0, time.perf_counter_ns() - t0)
             if stats.counts.processed == 1:
                 self.get_logger().info("first joint_states message processed: effort_commands flowing")
@@ -236,6 +240,8 @@ class InverseDynamicsNode(Node):
             return SetParametersResult(successful=False, reason=str(parameter_error(exc)))
         if runtime != self.runtime:
             self.get_logger().info("parameters changed: " + ", ".join(f"{k} = {_show(v)}" for k, v in changes.items()))
+        if runtime.terms_decimation != self.runtime.terms_decimation:
+            self._terms_countdown = 0  # the next processed input's terms go out, then every n-th
         self.runtime = runtime
         return SetParametersResult(successful=True)
 
@@ -264,7 +270,7 @@ class InverseDynamicsNode(Node):
             f"acceleration_source {r.acceleration_source}"
             + (f" (cut-off {r.cutoff_hz:g} Hz)" if r.acceleration_source == "differentiate" else "")
             + f", clamp_to_effort_limits {str(r.clamp_to_effort_limits).lower()}, max_input_age {r.max_input_age:g} s"
-            + f", executor {self.config.executor}"
+            + f", terms_decimation {r.terms_decimation}, executor {self.config.executor}"
         )
         waiting = "" if pipeline is not None else f"the model on {self.resolve_topic_name(conv.ROBOT_DESCRIPTION_TOPIC)}"
         level, message, pairs = self.stats.status(now_ns, model_line=model_line, settings_line=settings_line, waiting_for=waiting)

@@ -97,6 +97,8 @@ RUNTIME_SPECS = (
     Spec("differentiation.cutoff_frequency", 50.0, "Low-pass cut-off for differentiated q̈, Hz.", float_range=(0.01, 100000.0)),
     Spec("clamp_to_effort_limits", True, "Clamp effort_commands to the URDF <limit effort>; clamps are counted."),
     Spec("max_input_age", 0.0, "Drop inputs older than this by the node's clock, s (0: no limit).", float_range=(0.0, 86400.0)),
+    Spec("terms_decimation", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every n-th processed input "
+         "(effort_commands goes out for every input).", int_range=(1, 100000)),
 )
 
 _RUNTIME_FIELDS = {
@@ -114,6 +116,7 @@ _RUNTIME_FIELDS = {
     "differentiation.cutoff_frequency": "cutoff_hz",
     "clamp_to_effort_limits": "clamp_to_effort_limits",
     "max_input_age": "max_input_age",
+    "terms_decimation": "terms_decimation",
 }
 RUNTIME_NAMES = tuple(_RUNTIME_FIELDS)
 
@@ -276,6 +279,7 @@ class RuntimeConfig:
     cutoff_hz: float = 50.0
     clamp_to_effort_limits: bool = True
     max_input_age: float = 0.0
+    terms_decimation: int = 1  # the node's publishing only: the terms of every input are computed either way
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> RuntimeConfig:
@@ -312,6 +316,9 @@ class RuntimeConfig:
         _numbers("wrench.torque", self.wrench_torque, (3,))
         _choice("wrench.frame", self.wrench_frame, WRENCH_FRAMES)
         _choice("acceleration_source", self.acceleration_source, tuple(s.value for s in AccelerationSource))
+        n = self.terms_decimation
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ConfigError(f"parameter terms_decimation must be an integer ≥ 1; got {n!r}")
 
     def settings(self) -> PipelineSettings:
         return PipelineSettings(
