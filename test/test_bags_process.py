@@ -513,3 +513,12 @@ def test_output_topics_are_resolved_for_the_node_name(tmp_path, capsys):
     assert "unknown parameter(s) ignored: typo_parameter" in capsys.readouterr().err
     assert set(topics_of(tmp_path / "out")) == {"/arm/effort_commands", *(f"/arm/inverse_dynamics/{t}" for t in
                                                 ("torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix"))}
+
+
+def test_offline_processing_writes_every_inputs_terms_whatever_terms_decimation_says(tmp_path, capsys):
+    bag = write_bag(tmp_path / "in", trajectory_states(TWO_LINK_JOINTS, 7), "mcap")
+    params = tmp_path / "p.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    terms_decimation: 3\n")
+    assert main(["process", str(bag), "--params", str(params), "-o", str(tmp_path / "out")]) == 0
+    assert "note: terms_decimation is ignored offline" in capsys.readouterr().err
+    assert len(_efforts(tmp_path / "out", "/inverse_dynamics/inertia")) == 7
