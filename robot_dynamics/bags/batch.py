@@ -47,7 +47,6 @@ from robot_dynamics.ros.jointstate_cdr import DecodedBatch, JointStateGroup
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
-UNDECODABLE = Reason.UNDECODABLE.value
 # Verdicts of read_joint_state that depend on the names and array lengths only, never on the numbers.
 LAYOUT_REASONS = frozenset({Reason.EMPTY, Reason.WRONG_LENGTH, Reason.MISSING_JOINT, Reason.DUPLICATE_NAME})
 
@@ -232,7 +231,7 @@ class BatchEvaluator:
     def evaluate(self, decoded: DecodedBatch) -> BatchResult:
         n_msgs, n = decoded.count, self.model.dof
         for _, detail in sorted(decoded.errors.items()):
-            self.skipped.add(UNDECODABLE, detail)
+            self.skipped.add(Reason.UNDECODABLE.value, detail)
         accepted_rows = [self._accept(group) for group in decoded.groups]
         frame_ids = [group.layout.frame_id for group in decoded.groups]
         if self._as_is(decoded, accepted_rows):

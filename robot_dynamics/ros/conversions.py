@@ -390,7 +390,7 @@ class FeedforwardPipeline:
         except CdrNotRead:
             return self._evaluate_undecoded(raw, now_ns)
         except CdrError as exc:
-            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({exc})")
+            return _undecodable(raw, str(exc))
         state = read_joint_values(values, self.matcher, effort_is_acceleration=self._settings.acceleration_source == AccelerationSource.MESSAGE)
         return self._evaluate_state(state, now_ns)
 
@@ -400,8 +400,7 @@ class FeedforwardPipeline:
         try:
             msg = deserialize_message(raw, JointState)
         except Exception as exc:  # noqa: BLE001 — whatever rclpy raises for bytes that are not a JointState
-            why = rcl_message(str(exc)) or type(exc).__name__
-            return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({why})")
+            return _undecodable(raw, rcl_message(str(exc)) or type(exc).__name__)
         return self.evaluate(msg, now_ns)
 
     def _evaluate_state(self, state: JointInput | Rejection, now_ns: int | None) -> Evaluation | Rejection:
@@ -593,6 +592,10 @@ def joint_state_arrays(msg: Any, names: Sequence[str]) -> tuple[Vector, Vector, 
         else:
             out.append(values[idx])
     return out[0], out[1], out[2]
+
+
+def _undecodable(raw: bytes, why: str) -> Rejection:
+    return Rejection(Reason.UNDECODABLE, f"{len(raw)} bytes that are not a sensor_msgs/JointState in CDR ({why})")
 
 
 def rcl_message(text: str) -> str:
