@@ -34,7 +34,7 @@ TOLERANCE = 1e-10
 
 # ---------------------------------------------------------------------------------------------- the lecture
 def lecture(s: dict) -> dict[str, sympy.Expr]:
-    """The lecture's two-link closed form (MODEL.md), coefficient by coefficient, in the form's own symbols."""
+    """The two-link closed form of docs/model.md#two-link-arm, coefficient by coefficient, in the form's own symbols."""
     m1, m2, L1, L2, r, g = (s[k] for k in ("m1", "m2", "L1", "L2", "r", "g"))
     q1, q2, qd1, qd2, qdd1, qdd2 = (s[k] for k in ("q1", "q2", "qd1", "qd2", "qdd1", "qdd2"))
     c1, c2, s2, c12 = sympy.cos(q1), sympy.cos(q2), sympy.sin(q2), sympy.cos(q1 + q2)
@@ -62,7 +62,7 @@ def lecture(s: dict) -> dict[str, sympy.Expr]:
         - m2 * L1 * L2 * s2 * qd2**2 / 2
         + slide["C1"]
     )
-    # MODEL.md: one slide writes h_2 with θ̇2²; the correct term (final τ2 slide, and h_211) has θ̇1².
+    # docs/model.md#the-h2-slide: one slide writes h_2 with θ̇2²; the correct term (final τ2 slide, h_211) has θ̇1².
     slide["tau2"] = slide["D12"] * qdd1 + slide["D22"] * qdd2 + m2 * L1 * L2 * s2 * qd1**2 / 2 + slide["C2"]
     return slide
 
