@@ -1,4 +1,4 @@
-"""The lecture's explicit form against its own closed form (MODEL.md) and against the identities of the model."""
+"""The explicit form against its closed form and the model's identities (docs/model.md#two-link-arm, #identities)."""
 
 from __future__ import annotations
 

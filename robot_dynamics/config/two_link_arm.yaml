@@ -1,4 +1,4 @@
-# The lecture's planar two-link arm (Robot Dynamics, lecture 29; ../shared/reference/MODEL.md).
+# The lecture's planar two-link arm (Robot Dynamics, lecture 29; docs/model.md#two-link-arm).
 # Standard DH with each frame at the distal end of its link; uniform solid cylinders along the links' x axes,
 # centre of mass at −L/2 in the link's frame; gravity along −Y of the base frame.
 name: two_link_arm
