@@ -84,16 +84,9 @@ def trajectory_samples(count: int, rate: float) -> tuple[list[str], np.ndarray, 
 
 def node_parameters() -> dict[str, Any]:
     """The node's parameters: config/panda_node.yaml plus NODE_OVERRIDES, as {dotted name: value}."""
-    import yaml
+    from robot_dynamics.ros.parameters import read_params_file
 
-    def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for k, v in d.items():
-            out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
-
-    doc = yaml.safe_load(PANDA_PARAMS.read_text())
-    return flatten(doc["/**"]["ros__parameters"]) | NODE_OVERRIDES
+    return read_params_file(PANDA_PARAMS, "/inverse_dynamics") | NODE_OVERRIDES
 
 
 def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
@@ -101,18 +94,17 @@ def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
     names, q, qd, qdd = trajectory_samples(count, rate)
     if kind == "relay":
         return {q[k].tobytes(): k for k in range(count)}
-    from robot_dynamics.ros.conversions import FeedforwardPipeline, joint_state_from_arrays
-    from robot_dynamics.ros.parameters import RuntimeConfig, apply_to_model, resolve_model_file
-    from robot_dynamics.sources import load_model
+    from robot_dynamics.cdr.decode import JointStateValues
+    from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+    from robot_dynamics.ros.model_file import load_configured_model
+    from robot_dynamics.ros.parameters import configure
 
-    values = node_parameters()
-    model = load_model(resolve_model_file(values["model_file"]), base_link=values["base_link"], tip_link=values["tip_link"])
-    runtime = RuntimeConfig.from_values({k: v for k, v in values.items()})
-    apply_to_model(model, runtime)
-    pipeline = FeedforwardPipeline(model, settings=runtime.settings())
+    config = configure(node_parameters())
+    pipeline = FeedforwardPipeline(config.applied_to(load_configured_model(config)), config.joints or (),
+                                   config.settings())
     table = {}
     for k in range(count):
-        ev = pipeline.evaluate(joint_state_from_arrays(names, q[k], qd[k], qdd[k], stamp_ns=k))
+        ev = pipeline.evaluate_one(JointStateValues(k, "", tuple(names), q[k], qd[k], qdd[k]))
         table[ev.command.tobytes()] = k
     return table
 
@@ -146,7 +138,7 @@ def role_publisher(args: argparse.Namespace) -> int:
     rclpy = init_rclpy()
     from rclpy.duration import Duration
 
-    from robot_dynamics.ros.conversions import joint_state_from_arrays
+    from robot_dynamics.ros.messages import joint_state_from_arrays
 
     stop = stop_event()
     count = args.count
@@ -355,14 +347,16 @@ def node_ros_args(args: argparse.Namespace) -> list[str]:
             return "[" + ",".join(str(float(x)) for x in v) + "]"
         return str(v)
 
-    overrides = NODE_OVERRIDES | {
-        "executor": args.executor,
-        "qos.input.depth": args.depth,
-        "qos.output.depth": args.depth,
-        "qos.input.reliability": args.reliability,
-        "qos.output.reliability": args.reliability,
-        "terms_decimation": args.terms_decimation,
-    }
+    from robot_dynamics.feedforward.outputs import OUTPUTS
+
+    # QoS through rclpy's qos_overrides, for the input and every output as the node resolves them (root namespace)
+    entities = [("/joint_states", "subscription")]
+    entities += [("/" + o.topic.replace("~/", "inverse_dynamics/"), "publisher") for o in OUTPUTS]
+    qos = {}
+    for topic, kind in entities:
+        qos[f"qos_overrides.{topic}.{kind}.depth"] = args.depth
+        qos[f"qos_overrides.{topic}.{kind}.reliability"] = args.reliability
+    overrides = NODE_OVERRIDES | qos | {"executor": args.executor, "terms_decimation": args.terms_decimation}
     ros_args = ["--params-file", str(PANDA_PARAMS)]
     for k, v in overrides.items():
         ros_args += ["-p", f"{k}:={value(v)}"]
@@ -515,6 +509,36 @@ def orchestrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def compare_decoders(count: int = 20000, repeats: int = 5) -> int:
+    """The node's input decoding measured alone, in this process: the same Panda JointStates (rclpy-serialized, as
+    a publisher sends them) through the CDR reader the node uses, and through rclpy's deserializer plus the
+    conversion to arrays it would need instead. Best of `repeats`, µs per message, and their ratio."""
+    from rclpy.serialization import serialize_message
+
+    from robot_dynamics.cdr.decode import JointStateReader
+    from robot_dynamics.ros.messages import deserialized_values, joint_state_from_arrays
+
+    names, q, qd, qdd = trajectory_samples(count, 1000.0)
+    raws = [bytes(serialize_message(joint_state_from_arrays(names, q[k], qd[k], qdd[k], stamp_ns=k)))
+            for k in range(count)]
+    reader = JointStateReader()
+
+    def best(decode: Any) -> float:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for raw in raws:
+                decode(raw)
+            times.append((time.perf_counter() - t0) / count * 1e6)
+        return min(times)
+
+    ours, theirs = best(reader.read), best(deserialized_values)
+    print(f"input decoding alone, {count} Panda JointStates, best of {repeats}: CDR reader {ours:.2f} µs/msg, "
+          f"rclpy deserializer + arrays {theirs:.2f} µs/msg; ratio {ours / theirs:.2f} "
+          f"(saves {theirs - ours:.1f} µs per input)")
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", type=int, default=3, help="node runs (and as many relay runs), alternating (default 3)")
@@ -540,6 +564,8 @@ def main() -> int:
                    help="the node's terms_decimation: term topics for every n-th input (default 1: every input)")
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
     p.add_argument("--json", default="", help="also write the results here")
+    p.add_argument("--decoders", action="store_true",
+                   help="only time the node's input decoding alone: its CDR reader against rclpy's deserializer")
     # internal: the roles this script runs as subprocesses
     p.add_argument("--role", choices=("publisher", "receiver", "relay", "listener"), help=argparse.SUPPRESS)
     p.add_argument("--kind", choices=("node", "relay"), help=argparse.SUPPRESS)
@@ -548,6 +574,8 @@ def main() -> int:
     args = p.parse_args()
     if args.quick:
         args.runs, args.duration = 1, 5.0
+    if args.decoders:
+        return compare_decoders()
     if args.role:
         return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay, "listener": role_listener}[args.role](args)
     args.warmup_count = int(round(args.warmup * args.rate))

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from robot_dynamics.bags.bagfile import BagWriter  # noqa: E402
-from robot_dynamics.ros.jointstate_cdr import encode_jointstates  # noqa: E402
+from robot_dynamics.cdr.encode import jointstates  # noqa: E402
 from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_and_decode  # noqa: E402
 from robot_dynamics.trajectory import SineTrajectory  # noqa: E402
 
@@ -61,7 +61,7 @@ def generate_bag(path: Path, messages: int, storage: str) -> None:
             t = np.arange(start, min(start + block, messages)) / RATE_HZ
             q, qd, qdd = trajectory.at(t)
             stamps = 1_700_000_000_000_000_000 + np.round(t * 1e9).astype(np.int64)
-            rows = encode_jointstates(stamps, JOINTS, position=q, velocity=qd, effort=qdd)
+            rows = jointstates(stamps, JOINTS, position=q, velocity=qd, effort=qdd).rows()
             writer.write_block([connection], stamps, [rows])
 
 

@@ -265,7 +265,7 @@ class DemoClient:
                     raise
 
     def run(self, node: Any, model: RobotModel, args: argparse.Namespace) -> int:
-        from robot_dynamics.ros.conversions import joint_state_from_arrays
+        from robot_dynamics.ros.messages import joint_state_from_arrays
 
         trajectory = SineTrajectory.default(model.dof)
         samples = trajectory.sample(args.duration, args.rate)

@@ -6,8 +6,8 @@ the messages — becomes a BagError (a ModelError, so the command line prints on
 
 Writing: `BagWriter` is rosbags' Writer (bag format version 9, Jazzy's; sqlite3 or mcap) plus `write_block`, which
 writes many messages of several topics interleaved — message i of every topic, then message i+1 — from batches of
-CDR (`jointstate_cdr.Encoded`, or (N, size) byte arrays). rosbags' `Writer.write` costs 2–8 µs a message in Python; the bulk paths write the same bytes for a
-fraction of that:
+CDR (`robot_dynamics.cdr.encode.Encoded`, or (N, size) byte arrays). rosbags' `Writer.write` is Python per
+message; the bulk paths write the same bytes for a fraction of its cost:
 - mcap: whole records and chunks built with numpy, chunk boundaries, message indexes and statistics exactly as
   rosbags' McapWriter makes them (a test checks the two files byte for byte);
 - sqlite3: one executemany for the block, the same rows as one execute each.
@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from robot_dynamics.errors import ModelError
 
 if TYPE_CHECKING:
-    from robot_dynamics.ros.jointstate_cdr import Encoded
+    from robot_dynamics.cdr.encode import Encoded
 
 STORAGES = ("mcap", "sqlite3")
 BAG_VERSION = 9  # rosbag2's metadata version in Jazzy
@@ -350,7 +350,7 @@ def _sqlite_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64
 
 # ------------------------------------------------------------------ mcap, in bulk
 def _encoded(messages: Encoded | Rows) -> Encoded:
-    from robot_dynamics.ros.jointstate_cdr import Encoded  # here: replay and record need no numba
+    from robot_dynamics.cdr.encode import Encoded  # here: replay and record need no numba
 
     if isinstance(messages, Encoded):
         return messages

@@ -14,13 +14,16 @@
     # URDF <limit effort>: 87 N·m on joints 1-4, 12 N·m on joints 5-7.
     clamp_to_effort_limits: true
     publish_mass_matrix: false
-    # rclpy.experimental.EventsExecutor, driven by a spin_once loop: ~40 % less CPU per message than rclpy's
-    # default executor, which could not keep 1 kHz here (README, benchmarks). single_threaded: the default one.
+    # rclpy.experimental.EventsExecutor, driven by a spin_once loop (README, benchmarks); single_threaded: rclpy's
+    # default executor.
     executor: events
-    qos:
-      input:
-        depth: 10
-        reliability: reliable
-      output:
-        depth: 10
-        reliability: reliable
+    # QoS is reliable, keep-last 10, volatile for the input and every output; override it the ROS 2 way, per
+    # resolved topic name (read-only, at start-up), e.g.:
+    # qos_overrides:
+    #   /joint_states:
+    #     subscription:
+    #       reliability: best_effort
+    #       depth: 1
+    #   /effort_commands:
+    #     publisher:
+    #       depth: 1

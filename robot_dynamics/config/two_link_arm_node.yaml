@@ -12,13 +12,16 @@
     # The DH file has no effort limits: clamping changes nothing here, but it is on for any model that has them.
     clamp_to_effort_limits: true
     publish_mass_matrix: false
-    # rclpy.experimental.EventsExecutor, driven by a spin_once loop: ~40 % less CPU per message than rclpy's
-    # default executor, which could not keep 1 kHz here (README, benchmarks). single_threaded: the default one.
+    # rclpy.experimental.EventsExecutor, driven by a spin_once loop (README, benchmarks); single_threaded: rclpy's
+    # default executor.
     executor: events
-    qos:
-      input:
-        depth: 10
-        reliability: reliable
-      output:
-        depth: 10
-        reliability: reliable
+    # QoS is reliable, keep-last 10, volatile for the input and every output; override it the ROS 2 way, per
+    # resolved topic name (read-only, at start-up), e.g.:
+    # qos_overrides:
+    #   /joint_states:
+    #     subscription:
+    #       reliability: best_effort
+    #       depth: 1
+    #   /effort_commands:
+    #     publisher:
+    #       depth: 1

@@ -1,16 +1,12 @@
-"""The ROS 2 layer of robot_dynamics: the inverse dynamics node and what it shares with the bag tools.
+"""The ROS 2 adapters of robot_dynamics: thin wiring around the ROS-free feedforward pipeline.
 
-- `conversions`: JointState ↔ arrays, name matching, input validation with reasons, the acceleration sources, and
-  `FeedforwardPipeline` + `build_outputs` (one input message → the node's output messages). The bag tools use the
-  same two so that offline output equals the node's, bit for bit.
-- `parameters`: the node's parameters (declarations, descriptors, validation, applying them to a model).
-- `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray.
-- `jointstate_cdr`: JointState and Float64MultiArray CDR with numpy, no message objects: the node's input one message
-  at a time, and the bag tools' in bulk.
-- `serialized`: the node's output messages as bytes, filled into templates that rclpy serialized (cheap publishing).
-- `node`: `InverseDynamicsNode` and `main()` (the `inverse_dynamics_node` executable).
+- `node`: `InverseDynamicsNode` and `main()` (the `inverse_dynamics_node` executable);
+- `parameters`: every parameter declared once, `configure(values)` (shared with `robot-dynamics process`);
+- `model_file`: where the model comes from (model_file, robot_description), package:// URIs;
+- `messages`: rclpy message adapters (the deserializer fallback, JointState ↔ arrays);
+- `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray;
 - `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests.
 
-Only this package (and the demo and bag tools) imports rclpy; the core (`robot_dynamics.model` and below) never does.
-Nothing is imported here, so that `import robot_dynamics.ros.conversions` does not pull in the node.
+rclpy is imported here, by the bag tools and by the demo; the core and `robot_dynamics.feedforward` never import it.
+Nothing is imported in this file, so that importing one module does not pull in the node.
 """

@@ -1,0 +1,9 @@
+"""The feedforward pipeline, free of ROS: what happens to one input's worth of joint state, or to N of them.
+
+- `checks`: names matched to the model's joints, lengths, finite numbers, age; `Reason` and `Rejection`;
+- `acceleration`: where q̈ comes from (the message, differentiation, zero), for 1 or N inputs;
+- `pipeline`: checks → q̈ → the model's terms → output order → clamping (`evaluate_one`, `evaluate_batch`);
+- `outputs`: the one table of outputs (topic, type, content, when) and their encoding.
+
+The node (robot_dynamics.ros) and the bag tools (robot_dynamics.bags) both call these.
+"""

@@ -1,0 +1,102 @@
+"""Where q̈ comes from: the message, differentiation of q̇, or zero; one implementation for 1 or N inputs.
+
+Differentiation uses the inputs' stamps, not a clock, so replayed bags and sim time give the same q̈ as live data.
+The filter is y += α (x − y), α = Δt / (Δt + 1/(2π f_c)): the discrete form of a first-order lag that stays correct
+when Δt varies. The first input after a reset has no predecessor: q̈ = 0 for it (the feedforward keeps flowing).
+An input whose stamp is not after the previous one is rejected and becomes the new reference: after a jump back in
+time (a simulation reset, a bag replayed in a loop) the next input is differentiated against it instead of every
+later one being rejected.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from robot_dynamics.feedforward.checks import NS, Reason, Rejection
+
+Array = NDArray[np.float64]
+
+
+class AccelerationSource(str, Enum):
+    """Where q̈ comes from."""
+
+    MESSAGE = "message"  # the JointState's effort array carries q̈ (desired states)
+    DIFFERENTIATE = "differentiate"  # from successive velocities and stamps, low-pass filtered (measured states)
+    ZERO = "zero"
+
+
+@njit(cache=True)
+def _differentiate(stamps, qd, time_constant, state_stamp, state_qd, state_qdd, started):  # pragma: no cover
+    """The filter over the rows in turn; the state arrays carry over between calls and are updated in place.
+
+    Returns q̈ per row and which rows were rejected for a stamp that is not after the previous one.
+    """
+    n_rows, n = qd.shape
+    out = np.zeros((n_rows, n))
+    backwards = np.zeros(n_rows, dtype=np.bool_)
+    for i in range(n_rows):
+        if not started[0]:
+            started[0] = True
+            state_stamp[0] = stamps[i]
+            for k in range(n):
+                state_qd[k] = qd[i, k]
+                state_qdd[k] = 0.0
+            continue  # q̈ = 0 for the first input
+        dt = (stamps[i] - state_stamp[0]) / 1e9
+        if dt <= 0.0:
+            backwards[i] = True
+        else:
+            alpha = dt / (dt + time_constant)
+            for k in range(n):
+                raw = (qd[i, k] - state_qd[k]) / dt
+                state_qdd[k] = state_qdd[k] + alpha * (raw - state_qdd[k])
+                out[i, k] = state_qdd[k]
+        state_stamp[0] = stamps[i]
+        for k in range(n):
+            state_qd[k] = qd[i, k]
+    return out, backwards
+
+
+class Differentiator:
+    """q̈ from successive q̇ and stamps through a first-order low-pass filter with cut-off `cutoff_hz`."""
+
+    def __init__(self, cutoff_hz: float, dof: int) -> None:
+        if not cutoff_hz > 0.0:
+            raise ValueError(f"the cut-off frequency must be > 0 Hz, got {cutoff_hz:g}")
+        self.cutoff_hz = cutoff_hz
+        self.time_constant = 1.0 / (2.0 * math.pi * cutoff_hz)
+        self._stamp = np.zeros(1, dtype=np.int64)
+        self._qd = np.zeros(dof)
+        self._qdd = np.zeros(dof)
+        self._started = np.zeros(1, dtype=np.bool_)
+        self._one_stamp = np.zeros(1, dtype=np.int64)
+
+    def update(self, stamps_ns: NDArray[np.int64], qd: Array) -> tuple[Array, dict[int, Rejection]]:
+        """q̈ for each row (N, n), and the rows rejected (row → Rejection) for a stamp that is not after the last."""
+        previous = int(self._stamp[0])
+        stamps = np.ascontiguousarray(stamps_ns, dtype=np.int64)
+        qdd, backwards = _differentiate(stamps, np.ascontiguousarray(qd, dtype=np.float64), self.time_constant,
+                                        self._stamp, self._qd, self._qdd, self._started)
+        rejected = {}
+        for row in np.flatnonzero(backwards).tolist():
+            before = int(stamps[row - 1]) if row > 0 else previous
+            rejected[row] = backwards_rejection(int(stamps[row]) - before)
+        return qdd, rejected
+
+    def update_one(self, stamp_ns: int, qd: Array) -> Array | Rejection:
+        """`update` for one input: its q̈ (n,), or the Rejection."""
+        self._one_stamp[0] = stamp_ns
+        previous = int(self._stamp[0])
+        qdd, backwards = _differentiate(self._one_stamp, qd.reshape(1, -1), self.time_constant, self._stamp,
+                                        self._qd, self._qdd, self._started)
+        return backwards_rejection(stamp_ns - previous) if backwards[0] else qdd[0]
+
+
+def backwards_rejection(dt_ns: int) -> Rejection:
+    detail = f"stamp is {-dt_ns / NS:.6f} s before the previous message's (differentiating q̇ needs increasing stamps)"
+    return Rejection(Reason.STAMP_BACKWARDS, detail)

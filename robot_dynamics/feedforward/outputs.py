@@ -1,0 +1,130 @@
+"""The one table of outputs: each output's topic, message type, content and when it is published, and its encoding.
+
+The node creates its publishers from this table, `process` its output topics, the README documents it; a new
+output is one row here. Every output is encoded one way (robot_dynamics.cdr's templates, zero padding): for the
+node one message per input (`Encoder.one`), for the bag tools N at once (`Encoder.many`), from the same template.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_dynamics.cdr.encode import (
+    Dimension,
+    Encoded,
+    MessageTemplate,
+    float64_multiarray_template,
+    jointstate_template,
+    stamp_column,
+)
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
+INPUT_TOPIC = "joint_states"
+ROBOT_DESCRIPTION_TOPIC = "robot_description"
+
+
+class When(str, Enum):
+    """When an output is published (beside the node's subscriber check: see the README)."""
+
+    ALWAYS = "always"
+    FRICTION = "when friction is configured"
+    WRENCH = "when a tip wrench is configured"
+    MASS_MATRIX = "when publish_mass_matrix is true"
+
+
+@dataclass(frozen=True)
+class Output:
+    """One output: `quantity` names what it carries (an attribute of an evaluation, or of its terms)."""
+
+    quantity: str
+    topic: str  # relative to the node: `~/x` is /<namespace>/<node name>/x
+    msgtype: str
+    when: When
+    content: str
+
+    @property
+    def is_term(self) -> bool:
+        return self.quantity in TERMS
+
+
+TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
+
+OUTPUTS = (
+    Output("effort_commands", "effort_commands", FLOAT64_MULTI_ARRAY, When.ALWAYS,
+           "τ in `joints` order (clamped when clamping is on), for a forward-command effort controller"),
+    Output("torques", "~/torques", JOINT_STATE, When.ALWAYS,
+           "names, the input's positions and velocities, effort = τ as commanded"),
+    Output("inertia", "~/inertia", JOINT_STATE, When.ALWAYS, "effort = D(q) q̈ (unclamped)"),
+    Output("coriolis", "~/coriolis", JOINT_STATE, When.ALWAYS, "effort = h(q, q̇) (unclamped)"),
+    Output("gravity", "~/gravity", JOINT_STATE, When.ALWAYS, "effort = C(q) (unclamped)"),
+    Output("friction", "~/friction", JOINT_STATE, When.FRICTION, "effort = τ_f(q̇) (unclamped)"),
+    Output("external", "~/external", JOINT_STATE, When.WRENCH, "effort = +Jᵀw (unclamped)"),
+    Output("mass_matrix", "~/mass_matrix", FLOAT64_MULTI_ARRAY, When.MASS_MATRIX,
+           "D(q), row-major, `layout.dim` = rows (stride n²), cols (stride n)"),
+)
+BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
+EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
+
+
+def published(*, friction: bool, wrench: bool, mass_matrix: bool) -> tuple[Output, ...]:
+    """The outputs in publishing order (effort_commands first) for this configuration."""
+    on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix}
+    return tuple(o for o in OUTPUTS if on[o.when])
+
+
+def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = None) -> dict[str, NDArray[np.float64]]:
+    """The float64 fields of `output` for an evaluation: one input's (n,) arrays or a batch's (N, n)."""
+    if output.quantity == "effort_commands":
+        return {"data": ev.command}
+    if output.quantity == "torques":
+        return {"position": ev.position, "velocity": ev.velocity, "effort": ev.command}
+    if output.quantity == "mass_matrix":
+        assert mass_matrix is not None
+        return {"data": mass_matrix.reshape(*mass_matrix.shape[:-2], -1)}
+    return {"effort": getattr(ev.terms, output.quantity)}
+
+
+class Encoder:
+    """Serialized output messages for one output order of joints, a template per (output, frame_id)."""
+
+    _MAX_TEMPLATES = 64  # an input whose frame_id changes every message must not grow this without bound
+
+    def __init__(self, joint_names: Sequence[str]) -> None:
+        self.joint_names = list(joint_names)
+        self._templates: dict[tuple[str, str], MessageTemplate] = {}
+
+    def template(self, output: Output, frame_id: str) -> MessageTemplate:
+        key = (output.quantity, frame_id if output.msgtype == JOINT_STATE else "")
+        t = self._templates.get(key)
+        if t is None:
+            if len(self._templates) >= self._MAX_TEMPLATES:
+                self._templates.clear()
+            t = self._templates[key] = self._make(output, frame_id)
+        return t
+
+    def _make(self, output: Output, frame_id: str) -> MessageTemplate:
+        n = len(self.joint_names)
+        if output.quantity == "effort_commands":
+            return float64_multiarray_template((), n)
+        if output.quantity == "mass_matrix":
+            return float64_multiarray_template((Dimension("rows", n, n * n), Dimension("cols", n, n)), n * n)
+        state = n if output.quantity == "torques" else 0
+        return jointstate_template(frame_id, self.joint_names, position=state, velocity=state, effort=n)
+
+    def one(self, output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = None) -> bytes:
+        """One input's message on `output`."""
+        return self.template(output, ev.frame_id).one(ev.stamp_ns, fields(output, ev, mass_matrix))
+
+    def many(self, output: Output, batch: Any, stamps: NDArray[np.uint8] | None = None) -> Encoded:
+        """The messages of a batch that shares one frame_id (a `BatchEvaluation.runs` part) on `output`;
+        `stamps`: their `stamp_column`, when already made for another output."""
+        stamps = stamp_column(batch.stamp_ns) if stamps is None else stamps
+        template = self.template(output, batch.frame_ids[int(batch.layout[0])])
+        return template.many(stamps, fields(output, batch, batch.mass_matrix))
