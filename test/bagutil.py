@@ -24,7 +24,16 @@ PANDA_JOINTS = [f"panda_joint{k}" for k in range(1, 8)]
 
 def panda_urdf() -> Path:
     for site in sys.path:
-        path = Path(site) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
+        path = (
+            Path(site)
+            / "cmeel.prefix"
+            / "share"
+            / "example-robot-data"
+            / "robots"
+            / "panda_description"
+            / "urdf"
+            / "panda.urdf"
+        )
         if path.is_file():
             return path
     raise FileNotFoundError("panda.urdf of the example-robot-data wheel")
@@ -56,16 +65,30 @@ def jointstate_cdr(ts: Any, s: State) -> bytes:
     Time = ts.types["builtin_interfaces/msg/Time"]
     sec, nanosec = divmod(int(s.stamp_ns), 1_000_000_000)
     msg = JS(
-        header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=s.frame_id), name=list(s.names),
-        position=np.asarray(s.position, dtype=float), velocity=np.asarray(s.velocity, dtype=float),
+        header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=s.frame_id),
+        name=list(s.names),
+        position=np.asarray(s.position, dtype=float),
+        velocity=np.asarray(s.velocity, dtype=float),
         effort=np.asarray(s.effort, dtype=float),
     )
     return bytes(ts.serialize_cdr(msg, JS.__msgtype__))
 
 
-def write_bag(path: Path, states: Sequence[State], storage: str = "mcap", topic: str = "/joint_states",
-              other_topics: dict[str, str] | None = None) -> Path:
-    """A rosbag2 (version 9) with the states on `topic`, written by rosbags; other_topics: name → type (no messages)."""
+def big_endian(data: bytes, msgtype: str = "sensor_msgs/msg/JointState") -> bytes:
+    """The same message as big-endian CDR (which rclpy reads and robot_dynamics' own reader leaves to it)."""
+    ts = typestore()
+    return bytes(ts.serialize_cdr(ts.deserialize_cdr(data, msgtype), msgtype, little_endian=False))
+
+
+def write_bag(
+    path: Path,
+    states: Sequence[State],
+    storage: str = "mcap",
+    topic: str = "/joint_states",
+    other_topics: dict[str, str] | None = None,
+) -> Path:
+    """A rosbag2 (version 9) with the states on `topic`, written by rosbags; other_topics: name → type (no
+    messages)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = typestore()
@@ -80,7 +103,9 @@ def write_bag(path: Path, states: Sequence[State], storage: str = "mcap", topic:
     return path
 
 
-def trajectory_states(names: Sequence[str], n: int, rate_hz: float = 100.0, t0_ns: int = 1_700_000_000_000_000_000, seed: int = 0) -> list[State]:
+def trajectory_states(
+    names: Sequence[str], n: int, rate_hz: float = 100.0, t0_ns: int = 1_700_000_000_000_000_000, seed: int = 0
+) -> list[State]:
     """A smooth trajectory (effort = q̈) with a little noise, so every term is non-trivial."""
     from robot_dynamics.trajectory import SineTrajectory
 
@@ -116,8 +141,14 @@ def rclpy_messages(path: Path, topic: str, msg_type: Any) -> list[tuple[int, Any
 
 def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 300.0) -> subprocess.CompletedProcess[str]:
     """`robot-dynamics ARGS` in a subprocess (this interpreter), capturing its output."""
-    return subprocess.run([sys.executable, "-m", "robot_dynamics", *args], capture_output=True, text=True,
-                          env=dict(os.environ if env is None else env), cwd=ROOT, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "robot_dynamics", *args],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ if env is None else env),
+        cwd=ROOT,
+        timeout=timeout,
+    )
 
 
 def cli_command(*args: str) -> list[str]:

@@ -1,10 +1,10 @@
-"""`robot-dynamics process` and what it is built on: the bulk CDR codec, the bulk bag writer, the batch pipeline.
+"""`robot-dynamics process` and the bulk bag writer it writes with.
 
 Input bags are written with rosbags' own serializer (bagutil), in both storage formats. The output is checked
-against the core's batch form, and message by message against the node's own per-message code
-(FeedforwardPipeline.evaluate + build_outputs, set up here independently of `process`): same numbers bit for bit,
-same skipped messages with the same reasons. The DDS comparison with the running node is in
-test_bags_replay_record.py.
+against the core's batch form, and message by message against the node's own per-message path (rclpy's decoding,
+FeedforwardPipeline.evaluate_one and the oracle's messages, set up here independently of `process`): same numbers
+bit for bit, same rejected messages with the same reasons. The CDR codec is tested in test_cdr.py, the batch
+pipeline in test_feedforward.py, the DDS comparison with the running node in test_bags_replay_record.py.
 """
 
 from __future__ import annotations
@@ -15,9 +15,11 @@ import signal
 import subprocess
 import time
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import oracle
 import pytest
 from bagutil import (
     PANDA_JOINTS,
@@ -25,107 +27,23 @@ from bagutil import (
     TWO_LINK_JOINTS,
     State,
     cli_command,
-    jointstate_cdr,
     panda_urdf,
     png_size,
     rclpy_messages,
     read_topic,
     topics_of,
     trajectory_states,
-    typestore,
     write_bag,
 )
 
 from robot_dynamics import load_model
-from robot_dynamics.ros import jointstate_cdr as jc
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
-from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_params_file
+from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process
+from robot_dynamics.cdr.encode import Encoded, float64_multiarrays, jointstates, stamp_column
 from robot_dynamics.cli import main
 
 STORAGES = ("mcap", "sqlite3")
 NS = 1_000_000_000
-
-
-# ---------------------------------------------------------------------------------------------- the CDR codec
-CASES = [
-    ("", ["a", "bcd"], (2, 0, 2)),
-    ("base_link", [], (0, 0, 0)),
-    ("x", PANDA_JOINTS, (7, 7, 7)),
-    ("ü", ["jöint"], (1, 1, 0)),
-    ("abc", ["j1", "j22", "j333", "j4444"], (4, 4, 4)),
-]
-
-
-@pytest.mark.parametrize("frame_id,names,counts", CASES)
-def test_jointstate_encoding_is_byte_for_byte_rosbags_serializer(frame_id, names, counts):
-    ts = typestore()
-    rng = np.random.default_rng(1)
-    arrays = [rng.standard_normal((3, c)) for c in counts]
-    stamps = np.array([0, 1_500_000_001, -3])
-    rows = jc.encode_jointstates(stamps, names, **{k: a if a.shape[1] else None for k, a in zip(("position", "velocity", "effort"), arrays)},
-                                 frame_id=frame_id)
-    for i in range(3):
-        expected = jointstate_cdr(ts, State(int(stamps[i]), names, arrays[0][i], arrays[1][i], arrays[2][i], frame_id))
-        assert rows[i].tobytes() == expected
-
-
-def test_float64_multiarray_encoding_is_byte_for_byte_rosbags_serializer():
-    ts = typestore()
-    F = ts.types["std_msgs/msg/Float64MultiArray"]
-    L = ts.types["std_msgs/msg/MultiArrayLayout"]
-    D = ts.types["std_msgs/msg/MultiArrayDimension"]
-    data = np.random.default_rng(2).standard_normal((4, 9))
-    for dims, offset in (((), 0), ((jc.Dimension("rows", 3, 9), jc.Dimension("cols", 3, 3)), 5)):
-        rows = jc.encode_float64_multiarrays(data, dims, offset)
-        for i in range(4):
-            msg = F(layout=L(dim=[D(label=d.label, size=d.size, stride=d.stride) for d in dims], data_offset=offset), data=data[i])
-            assert rows[i].tobytes() == bytes(ts.serialize_cdr(msg, F.__msgtype__))
-            assert jc.decode_float64_multiarray(rows[i].tobytes()) == (list(dims), offset, pytest.approx(data[i], abs=0))
-
-
-def test_decoder_reads_fast_dds_bytes_with_garbage_padding_and_a_tail():
-    """rclpy/Fast DDS leaves padding uninitialised and may append bytes: neither is part of a layout."""
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
-    msgs = []
-    for i in range(5):
-        m = JointState()
-        m.header.stamp.sec, m.header.stamp.nanosec = 10 + i, 7
-        m.header.frame_id = "ab"
-        m.name = ["a", "bcd"]
-        m.position = [1.0 + i, 2.0]
-        m.effort = [3.0, 4.0 * i]
-        msgs.append(serialize_message(m))
-    batch = jc.decode_jointstates(msgs)
-    assert not batch.errors and len(batch.groups) == 1
-    g = batch.groups[0]
-    assert g.layout.names == ("a", "bcd") and g.layout.frame_id == "ab"
-    assert g.stamp_ns.tolist() == [(10 + i) * NS + 7 for i in range(5)]
-    assert g.position[:, 0].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0] and g.velocity.shape == (5, 0)
-    assert g.effort[:, 1].tolist() == [0.0, 4.0, 8.0, 12.0, 16.0]
-
-
-def test_bulk_decoding_groups_layouts_and_reports_bad_messages_without_raising():
-    ts = typestore()
-    a = [jointstate_cdr(ts, State(i, ["j1", "j2"], [i, 1.0], [2.0, 3.0])) for i in range(6)]
-    swapped = jointstate_cdr(ts, State(100, ["j2", "j1"], [5.0, 6.0], [7.0, 8.0]))  # same size, other layout
-    longer = jointstate_cdr(ts, State(200, ["j1", "j2", "j3"], [1, 2, 3], [4, 5, 6]))
-    datas = [*a[:3], swapped, a[3][:-5], longer, b"\x00\x00\x00\x00" + a[4][4:], b"\x00\x01", a[5]]
-    batch = jc.decode_jointstates(datas)
-    assert set(batch.errors) == {4, 6, 7}
-    assert "truncated" in batch.errors[4] and "little-endian" in batch.errors[6] and "truncated" in batch.errors[7]
-    by_names = {g.layout.names: g for g in batch.groups}
-    assert by_names[("j1", "j2")].index.tolist() == [0, 1, 2, 8]
-    assert by_names[("j1", "j2")].position[:, 0].tolist() == [0.0, 1.0, 2.0, 5.0]
-    assert by_names[("j2", "j1")].index.tolist() == [3] and by_names[("j1", "j2", "j3")].index.tolist() == [5]
-
-
-def test_a_corrupt_count_is_an_error_not_an_allocation():
-    raw = bytearray(jointstate_cdr(typestore(), State(0, ["j1"], [1.0], [2.0])))
-    raw[20:24] = (2**31).to_bytes(4, "little")  # the name count (after the stamp and the empty frame_id)
-    with pytest.raises(jc.CdrError, match="claims"):
-        jc.parse_layout(bytes(raw))
 
 
 # ---------------------------------------------------------------------------------------------- the bulk bag writer
@@ -135,13 +53,15 @@ def _five_topics(n: int, seed: int = 0):
     stamps = NS + np.arange(n) * 1_000_000
     values = [rng.standard_normal((n, 7)) for _ in range(6)]
 
-    def batches(part: slice) -> list[jc.Encoded]:
-        column = jc.stamp_column(stamps[part])
-        return [jc.float64_multiarrays(values[0][part]),
-                jc.jointstates(column, PANDA_JOINTS, position=values[1][part], velocity=values[2][part], effort=values[3][part])] + [
-                jc.jointstates(column, PANDA_JOINTS, effort=v[part], frame_id="f") for v in (values[4], values[5], values[0])]
+    def batches(part: slice) -> list[Encoded]:
+        column = stamp_column(stamps[part])
+        state = {"position": values[1][part], "velocity": values[2][part], "effort": values[3][part]}
+        return [float64_multiarrays(values[0][part]), jointstates(column, PANDA_JOINTS, **state)] + [
+            jointstates(column, PANDA_JOINTS, effort=v[part], frame_id="f") for v in (values[4], values[5], values[0])
+        ]
 
-    topics = [("/effort_commands", "std_msgs/msg/Float64MultiArray")] + [(f"/n/{t}", "sensor_msgs/msg/JointState") for t in ("torques", "a", "b", "c")]
+    topics = [("/effort_commands", "std_msgs/msg/Float64MultiArray")]
+    topics += [(f"/n/{t}", "sensor_msgs/msg/JointState") for t in ("torques", "a", "b", "c")]
     return stamps, batches, topics
 
 
@@ -168,11 +88,22 @@ def test_bulk_writes_are_the_same_files_as_rosbags_per_message_writes(tmp_path, 
     assert topics_of(tmp_path / "True" / "bag")["/n/a"] == ("sensor_msgs/msg/JointState", 3001)
 
 
-# ---------------------------------------------------------------------------------------------- process against the core
+# -------------------------------------------------------------------------------------- process against the core
 def _process(tmp_path: Path, bag: Path, name: str = "out", **kwargs) -> tuple[Path, object]:
-    node_keys = {"model", "params", "base_link", "tip_link", "acceleration_source", "cutoff_hz", "mass_matrix", "clamp", "node"}
+    node_keys = {
+        "model",
+        "params",
+        "base_link",
+        "tip_link",
+        "acceleration_source",
+        "cutoff_hz",
+        "mass_matrix",
+        "clamp",
+        "node",
+    }
     node = NodeOptions(**{k: v for k, v in kwargs.items() if k in node_keys})
-    options = ProcessOptions(bag=bag, output=tmp_path / name, progress=False, **{k: v for k, v in kwargs.items() if k not in node_keys})
+    rest = {k: v for k, v in kwargs.items() if k not in node_keys}
+    options = ProcessOptions(bag=bag, output=tmp_path / name, progress=False, **rest)
     with open(os.devnull, "w") as quiet:
         report = process(options, node, stream=quiet)
     return tmp_path / name, report
@@ -189,28 +120,33 @@ def test_process_equals_the_core_batch_form_for_the_two_link_arm(tmp_path, stora
     states = trajectory_states(TWO_LINK_JOINTS, 300)
     bag = write_bag(tmp_path / "in", states, storage)
     out, report = _process(tmp_path, bag, model=str(TWO_LINK), batch_size=128, storage=storage)  # several batches
-    assert report.processed == 300 and report.skipped == 0 and report.storage == storage
+    assert report.processed == 300 and report.rejected == 0 and report.storage == storage
     model = load_model(TWO_LINK)
     q, qd, qdd = (np.array([getattr(s, f) for s in states], dtype=float) for f in ("position", "velocity", "effort"))
     terms = model.inverse_dynamics(q, qd, qdd)
-    assert set(topics_of(out)) == {"/effort_commands", "/inverse_dynamics/torques", "/inverse_dynamics/inertia",
-                                   "/inverse_dynamics/coriolis", "/inverse_dynamics/gravity"}
+    assert set(topics_of(out)) == {
+        "/effort_commands",
+        "/inverse_dynamics/torques",
+        "/inverse_dynamics/inertia",
+        "/inverse_dynamics/coriolis",
+        "/inverse_dynamics/gravity",
+    }
     for name in ("inertia", "coriolis", "gravity"):
         assert np.array_equal(_efforts(out, f"/inverse_dynamics/{name}"), getattr(terms, name))
     assert np.array_equal(_efforts(out, "/inverse_dynamics/torques"), terms.total)  # no effort limits in the DH file
-    assert [t for t, _ in read_topic(out, "/effort_commands")] == [s.stamp_ns for s in states]  # logged at the input's time
+    logged = [t for t, _ in read_topic(out, "/effort_commands")]
+    assert logged == [s.stamp_ns for s in states]  # logged at the input's time
 
 
-# ---------------------------------------------------------------------------------------------- process against the node's code
+# -------------------------------------------------------------------------------- process against the node's code
 def _reference_pipeline(model_path: str, tip: str | None, joints: list[str], runtime: dict):
     """The node's pipeline built directly (not through `process`)."""
-    from robot_dynamics.ros.conversions import FeedforwardPipeline
-    from robot_dynamics.ros.parameters import RuntimeConfig, apply_to_model
+    from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+    from robot_dynamics.ros.parameters import configure
 
     model = load_model(model_path, tip_link=tip) if tip else load_model(model_path)
-    config = RuntimeConfig.from_values(runtime)
-    apply_to_model(model, config)
-    return FeedforwardPipeline(model, joints, config.settings())
+    config = configure(runtime)
+    return FeedforwardPipeline(config.applied_to(model), joints, config.settings())
 
 
 def _messy_panda_states(n: int) -> list[State]:
@@ -222,42 +158,57 @@ def _messy_panda_states(n: int) -> list[State]:
     for s in base:
         full = [np.append(np.asarray(a, dtype=float), [0.01, 0.01]) for a in (s.position, s.velocity, s.effort)]
         out.append(State(s.stamp_ns, [names[k] for k in order], *(a[order] for a in full), frame_id="panda_link0"))
-    bad = out[10]
-    out[10] = State(bad.stamp_ns, bad.names, np.where(np.arange(9) == 1, np.nan, bad.position), bad.velocity, bad.effort, bad.frame_id)
+    out[10] = replace(out[10], position=np.where(np.arange(9) == 1, np.nan, out[10].position))
     arm = [k for k, name in enumerate(out[20].names) if not name.startswith("panda_finger")]
-    out[20] = State(out[20].stamp_ns, [out[20].names[k] for k in arm], *(np.asarray(a)[arm] for a in (out[20].position, out[20].velocity, out[20].effort)),
-                    frame_id="other_frame")  # no fingers, another frame_id: fine
+    s = out[20]
+    arrays = (np.asarray(a)[arm] for a in (s.position, s.velocity, s.effort))
+    out[20] = State(s.stamp_ns, [s.names[k] for k in arm], *arrays, frame_id="other_frame")  # no fingers: fine
     for k in range(15, 19):  # large q̈: clamped to the effort limits when q̈ comes from the message
-        out[k] = State(out[k].stamp_ns, out[k].names, out[k].position, out[k].velocity, 200.0 * np.asarray(out[k].effort), out[k].frame_id)
-    out[30] = State(out[30].stamp_ns, out[30].names[1:], out[30].position[1:], out[30].velocity[1:], out[30].effort[1:])  # a joint missing
-    out[40] = State(out[40].stamp_ns, out[40].names, out[40].position, out[40].velocity[:3], out[40].effort)  # wrong length
-    out[50] = State(out[50].stamp_ns, out[50].names, out[50].position, out[50].velocity, out[50].effort[:4])  # wrong length if effort = q̈
-    out[60] = State(out[59].stamp_ns - 1_000_000, out[60].names, out[60].position, out[60].velocity, out[60].effort,
-                    log_ns=out[60].stamp_ns)  # a stamp that goes back
-    out[70] = State(out[70].stamp_ns, out[70].names, out[70].position, np.full(9, 1e200), out[70].effort)  # overflow
+        out[k] = replace(out[k], effort=200.0 * np.asarray(out[k].effort))
+    s = out[30]
+    out[30] = State(s.stamp_ns, s.names[1:], s.position[1:], s.velocity[1:], s.effort[1:])  # a joint missing
+    out[40] = replace(out[40], velocity=out[40].velocity[:3], frame_id="")  # wrong length
+    out[50] = replace(out[50], effort=out[50].effort[:4], frame_id="")  # wrong length if effort = q̈
+    out[60] = replace(out[60], stamp_ns=out[59].stamp_ns - 1_000_000, frame_id="", log_ns=out[60].stamp_ns)  # goes back
+    out[70] = replace(out[70], velocity=np.full(9, 1e200), frame_id="")  # overflow
     dup = list(out[80].names)
     dup[-1] = dup[0]
-    out[80] = State(out[80].stamp_ns, dup, out[80].position, out[80].velocity, out[80].effort)
+    out[80] = replace(out[80], names=dup, frame_id="")
     out[90] = State(out[90].stamp_ns, [], [], [], [])
     out[95] = State(out[95].stamp_ns, [], [], [], [], raw=b"\x00\x01\x00\x00\x01")  # not a JointState
     return out
 
 
 def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
-    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from robot_dynamics.ros.jointstate_cdr import CdrError, decode_jointstate
-    from robot_dynamics.ros import conversions as conv
+    from robot_dynamics.cdr import CdrError
+    from robot_dynamics.cdr.decode import decode_jointstate
+    from robot_dynamics.feedforward.checks import Rejection
+    from robot_dynamics.ros.messages import deserialized_values
 
     joints = list(reversed(PANDA_JOINTS))
-    runtime = {"acceleration_source": source, "differentiation.cutoff_frequency": 30.0, "friction.viscous": [0.2],
-               "friction.coulomb": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7], "wrench.force": [1.0, -2.0, 3.0], "wrench.torque": [0.1, 0.0, 0.0],
-               "payload.mass": 0.5, "payload.com": [0.0, 0.0, 0.05]}
+    runtime = {
+        "acceleration_source": source,
+        "differentiation.cutoff_frequency": 30.0,
+        "friction.viscous": [0.2],
+        "friction.coulomb": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
+        "wrench.force": [1.0, -2.0, 3.0],
+        "wrench.torque": [0.1, 0.0, 0.0],
+        "payload.mass": 0.5,
+        "payload.com": [0.0, 0.0, 0.05],
+    }
     params = tmp_path / "params.yaml"
-    lines = ["/**:", "  ros__parameters:", f"    model_file: {panda_urdf()}", "    tip_link: panda_hand", f"    joints: {joints}",
-             "    publish_mass_matrix: true"] + [f"    {k}: {v!r}" if isinstance(v, str) else f"    {k}: {v}" for k, v in runtime.items()]
+    lines = [
+        "/**:",
+        "  ros__parameters:",
+        f"    model_file: {panda_urdf()}",
+        "    tip_link: panda_hand",
+        f"    joints: {joints}",
+        "    publish_mass_matrix: true",
+    ]
+    lines += [f"    {k}: {v!r}" if isinstance(v, str) else f"    {k}: {v}" for k, v in runtime.items()]
     params.write_text("\n".join(lines) + "\n")
     states = _messy_panda_states(120)
     bag = write_bag(tmp_path / "in", states, storage)
@@ -268,15 +219,15 @@ def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
     for log_ns, data in read_topic(bag, "/joint_states"):
         try:
             decode_jointstate(data)
-            msg = deserialize_message(data, JointState)
-        except (CdrError, Exception):  # noqa: BLE001 - the undecodable message
+            values = deserialized_values(data)  # rclpy's decoding, not ours
+        except CdrError:  # the undecodable message
             reasons["undecodable"] += 1
             continue
-        result = pipeline.evaluate(msg)
-        if isinstance(result, conv.Rejection):
+        result = pipeline.evaluate_one(values)
+        if isinstance(result, Rejection):
             reasons[result.reason.value] += 1
             continue
-        expected.append((log_ns, conv.build_outputs(result, pipeline.joint_names, pipeline.mass_matrix(result))))
+        expected.append((log_ns, oracle.model_outputs(result, pipeline, with_mass_matrix=True)))
     assert dict(report_counts(report)) == dict(reasons)
     assert reasons["missing_joint"] == 1 and reasons["non_finite_result"] == 1 and reasons["undecodable"] == 1
     if source == "message":
@@ -285,65 +236,48 @@ def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
         assert reasons["stamp_backwards"] == 1
     assert report.processed == len(expected) and report.processed > 100
 
-    topic = {"effort_commands": "/effort_commands", "torques": "/inverse_dynamics/torques", "mass_matrix": "/inverse_dynamics/mass_matrix",
-             **{t: f"/inverse_dynamics/{t}" for t in ("inertia", "coriolis", "gravity", "friction", "external")}}
-    got = {name: rclpy_messages(out, t, Float64MultiArray if name in ("effort_commands", "mass_matrix") else JointState) for name, t in topic.items()}
+    topic = {
+        "effort_commands": "/effort_commands",
+        "torques": "/inverse_dynamics/torques",
+        "mass_matrix": "/inverse_dynamics/mass_matrix",
+        **{t: f"/inverse_dynamics/{t}" for t in ("inertia", "coriolis", "gravity", "friction", "external")},
+    }
+    got = {
+        name: rclpy_messages(out, t, Float64MultiArray if name in ("effort_commands", "mass_matrix") else JointState)
+        for name, t in topic.items()
+    }
     for i, (log_ns, ref) in enumerate(expected):
+        assert set(ref) == set(topic)
         assert got["effort_commands"][i][0] == log_ns
-        assert got["effort_commands"][i][1] == ref.effort_commands
-        assert got["torques"][i][1] == ref.torques
-        assert got["mass_matrix"][i][1] == ref.mass_matrix
-        for name, msg in ref.terms.items():
+        for name, msg in ref.items():
             assert got[name][i][1] == msg, (i, name)
     assert all(len(v) == len(expected) for v in got.values())
 
 
 def report_counts(report) -> Counter:
     counts = Counter()
-    for part in filter(None, report.skipped_summary.split("; ")):
+    for part in filter(None, report.rejected_summary.split("; ")):
         reason, n = part.split(" ")[:2]
         counts[reason] = int(n)
     return counts
 
 
 @pytest.mark.parametrize("storage,source", [("mcap", "message"), ("sqlite3", "differentiate"), ("mcap", "zero")])
-def test_process_gives_the_nodes_messages_and_skips_what_the_node_rejects(tmp_path, storage, source):
+def test_process_gives_the_nodes_messages_and_rejects_what_the_node_rejects(tmp_path, storage, source):
     """Friction, wrench, payload, mass matrix, a `joints` order, clamping, fingers and shuffled names, bad messages."""
     _compare_with_node(tmp_path, storage, source)
 
 
-def test_the_batch_differentiator_is_the_nodes_bit_for_bit():
-    from robot_dynamics.bags.batch import BatchDifferentiator
-    from robot_dynamics.ros.conversions import Rejection, VelocityDifferentiator
-
-    rng = np.random.default_rng(5)
-    stamps = np.cumsum(rng.integers(200_000, 3_000_000, 500)).astype(np.int64)
-    stamps[[100, 101, 300]] = stamps[[99, 99, 250]]  # equal and backwards stamps
-    qd = rng.standard_normal((500, 7))
-    node, batch = VelocityDifferentiator(17.0), BatchDifferentiator(17.0, 7)
-    got, rejected = [], {}
-    for a, b in ((0, 1), (1, 100), (100, 101), (101, 333), (333, 500)):  # the state carries across batches
-        values, rej = batch.update(stamps[a:b], qd[a:b])
-        got.extend(values)
-        rejected.update({a + k: r for k, r in rej.items()})
-    for i in range(500):
-        expected = node.update(int(stamps[i]), qd[i])
-        if isinstance(expected, Rejection):
-            assert rejected[i] == expected
-        else:
-            assert i not in rejected and np.array_equal(got[i], expected), i
-    assert sorted(rejected) == [100, 101, 300]
-
-
-# ---------------------------------------------------------------------------------------------- outputs: CSV, plot, progress
+# ---------------------------------------------------------------------------------- outputs: CSV, plot, progress
 def test_csv_and_plot_of_the_processed_messages(tmp_path):
     states = trajectory_states(TWO_LINK_JOINTS, 200)
-    states[5] = State(states[5].stamp_ns, ["joint1"], [0.0], [0.0], [0.0])  # skipped: not a row
+    states[5] = State(states[5].stamp_ns, ["joint1"], [0.0], [0.0], [0.0])  # rejected: not a row
     bag = write_bag(tmp_path / "in", states, "mcap")
     out, report = _process(tmp_path, bag, model=str(TWO_LINK), csv=tmp_path / "terms.csv", plot=tmp_path / "terms.png")
     lines = (tmp_path / "terms.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert header[:3] == ["bag_time_ns", "stamp_ns", "t"] and "gravity.joint2" in header and "effort_command.joint1" in header
+    assert header[:3] == ["bag_time_ns", "stamp_ns", "t"]
+    assert "gravity.joint2" in header and "effort_command.joint1" in header
     assert len(lines) == 1 + 199 == 1 + report.processed
     table = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
     gravity = _efforts(out, "/inverse_dynamics/gravity")
@@ -354,19 +288,25 @@ def test_csv_and_plot_of_the_processed_messages(tmp_path):
 
 
 def test_progress_bar_and_report_on_the_command_line(tmp_path, capsys):
-    bag = write_bag(tmp_path / "in", trajectory_states(TWO_LINK_JOINTS, 50), "sqlite3")
-    assert main(["process", str(bag), "--model", str(TWO_LINK), "-o", str(tmp_path / "out"), "--progress", "--batch-size", "20"]) == 0
+    states = trajectory_states(TWO_LINK_JOINTS, 50)
+    states[7] = State(states[7].stamp_ns, ["joint1"], [0.0], [0.0], [0.0])
+    bag = write_bag(tmp_path / "in", states, "sqlite3")
+    args = [
+        "process",
+        str(bag),
+        "--model",
+        str(TWO_LINK),
+        "-o",
+        str(tmp_path / "out"),
+        "--progress",
+        "--batch-size",
+        "20",
+    ]
+    assert main(args) == 0
     captured = capsys.readouterr()
     assert "\r[" in captured.err and "100.0%" in captured.err and "50/50 messages" in captured.err
-    assert "processed 50 of 50 messages on /joint_states" in captured.out
-
-
-def test_read_params_file_applies_sections_as_rcl_does(tmp_path):
-    path = tmp_path / "p.yaml"
-    path.write_text("/**:\n  ros__parameters:\n    a: 1\n    payload: {mass: 2.0, com: [0, 0, 1]}\n"
-                    "other:\n  ros__parameters:\n    a: 5\n/ns/inverse_dynamics:\n  ros__parameters:\n    a: 3\n")
-    assert read_params_file(path, "/ns/inverse_dynamics") == {"a": 3, "payload.mass": 2.0, "payload.com": [0, 0, 1]}
-    assert read_params_file(path, "/inverse_dynamics")["a"] == 1
+    assert "processed 49 of 50 messages on /joint_states" in captured.out
+    assert "rejected 1: missing_joint 1 (model joint(s) 'joint2' not in the message (it has 'joint1'))" in captured.out
 
 
 # ---------------------------------------------------------------------------------------------- bad input
@@ -380,8 +320,12 @@ def _error(capsys, *args: str) -> str:
 
 @pytest.fixture
 def good_bag(tmp_path) -> Path:
-    return write_bag(tmp_path / "good", trajectory_states(TWO_LINK_JOINTS, 40), "mcap",
-                     other_topics={"/effort": "std_msgs/msg/Float64MultiArray"})
+    return write_bag(
+        tmp_path / "good",
+        trajectory_states(TWO_LINK_JOINTS, 40),
+        "mcap",
+        other_topics={"/effort": "std_msgs/msg/Float64MultiArray"},
+    )
 
 
 def test_missing_and_broken_bags_are_one_line_errors(tmp_path, capsys, good_bag):
@@ -405,22 +349,36 @@ def test_missing_and_broken_bags_are_one_line_errors(tmp_path, capsys, good_bag)
 
 
 def test_a_missing_topic_lists_the_topics_there_are(tmp_path, capsys, good_bag):
-    err = _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "--topic", "/states", "-o", str(tmp_path / "o"))
-    assert "topic /states is not in" in err and "/joint_states (sensor_msgs/msg/JointState, 40 messages)" in err and "/effort" in err
-    err = _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "--topic", "/effort", "-o", str(tmp_path / "o"))
+    args = ("--model", str(TWO_LINK), "-o", str(tmp_path / "o"))
+    err = _error(capsys, "process", str(good_bag), "--topic", "/states", *args)
+    assert "topic /states is not in" in err and "/effort" in err
+    assert "/joint_states (sensor_msgs/msg/JointState, 40 messages)" in err
+    err = _error(capsys, "process", str(good_bag), "--topic", "/effort", *args)
     assert "is std_msgs/msg/Float64MultiArray, not sensor_msgs/msg/JointState" in err
 
 
 def test_joints_that_do_not_match_the_model_everywhere_are_an_error_and_no_output(tmp_path, capsys, good_bag):
-    err = _error(capsys, "process", str(good_bag), "--model", str(panda_urdf()), "--tip-link", "panda_hand", "-o", str(tmp_path / "o"))
+    err = _error(
+        capsys,
+        "process",
+        str(good_bag),
+        "--model",
+        str(panda_urdf()),
+        "--tip-link",
+        "panda_hand",
+        "-o",
+        str(tmp_path / "o"),
+    )
     assert "none of the 40 messages" in err and "missing_joint 40" in err and "panda_joint1" in err
     assert not (tmp_path / "o").exists() and not list(tmp_path.glob(".*incomplete"))
 
 
 def test_an_existing_output_or_a_bad_model_is_an_error(tmp_path, capsys, good_bag):
     (tmp_path / "o").mkdir()
-    assert "exists already" in _error(capsys, "process", str(good_bag), "--model", str(TWO_LINK), "-o", str(tmp_path / "o"))
-    assert "no such file" in _error(capsys, "process", str(good_bag), "--model", str(tmp_path / "x.urdf"), "-o", str(tmp_path / "p"))
+    bag = str(good_bag)
+    assert "exists already" in _error(capsys, "process", bag, "--model", str(TWO_LINK), "-o", str(tmp_path / "o"))
+    missing = str(tmp_path / "x.urdf")
+    assert "no such file" in _error(capsys, "process", bag, "--model", missing, "-o", str(tmp_path / "p"))
     assert "no model" in _error(capsys, "process", str(good_bag), "-o", str(tmp_path / "p"))
 
 
@@ -455,15 +413,15 @@ def long_bag(tmp_path_factory) -> Path:
     q = np.column_stack([np.sin(t), np.cos(t)])
     with Writer(path, "mcap") as w:
         c = w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
-        w.write_block([c], stamps, [jc.encode_jointstates(stamps, TWO_LINK_JOINTS, position=q, velocity=q, effort=q)])
+        w.write_block([c], stamps, [jointstates(stamps, TWO_LINK_JOINTS, position=q, velocity=q, effort=q)])
     return path
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_stop_signal_during_process_leaves_a_finished_bag_of_what_was_done(tmp_path, long_bag, sig):
     out = tmp_path / "out"
-    proc = subprocess.Popen(cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    command = cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16")
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: any(tmp_path.glob(".out.*.incomplete/out/*.mcap")) or proc.poll() is not None)
         time.sleep(0.3)  # some batches in
@@ -483,8 +441,8 @@ def test_a_stop_signal_during_process_leaves_a_finished_bag_of_what_was_done(tmp
 
 def test_a_second_ctrl_c_leaves_a_finished_bag_or_none(tmp_path, long_bag):
     out = tmp_path / "out"
-    proc = subprocess.Popen(cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    command = cli_command("process", str(long_bag), "--model", str(TWO_LINK), "-o", str(out), "--batch-size", "16")
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: any(tmp_path.glob(".out.*.incomplete/out/*.mcap")) or proc.poll() is not None)
         proc.send_signal(signal.SIGINT)
@@ -507,12 +465,17 @@ def test_output_topics_are_resolved_for_the_node_name(tmp_path, capsys):
     assert resolve_topic("~/gravity", "inverse_dynamics") == "/inverse_dynamics/gravity"
     bag = write_bag(tmp_path / "in", trajectory_states(TWO_LINK_JOINTS, 5), "mcap")
     params = tmp_path / "p.yaml"
-    params.write_text(f"/**:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    publish_mass_matrix: true\n    gravity: [0.0, 0.0, -9.81]\n"
-                      "    friction:\n      viscous: [0.1]\n    typo_parameter: 1\n")
-    assert main(["process", str(bag), "--params", str(params), "--node", "arm/inverse_dynamics", "-o", str(tmp_path / "out")]) == 0
+    params.write_text(
+        f"/**:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    publish_mass_matrix: true\n"
+        "    gravity: [0.0, 0.0, -9.81]\n"
+        "    friction:\n      viscous: [0.1]\n    typo_parameter: 1\n"
+    )
+    args = ["process", str(bag), "--params", str(params), "--node", "arm/inverse_dynamics", "-o", str(tmp_path / "out")]
+    assert main(args) == 0
     assert "unknown parameter(s) ignored: typo_parameter" in capsys.readouterr().err
-    assert set(topics_of(tmp_path / "out")) == {"/arm/effort_commands", *(f"/arm/inverse_dynamics/{t}" for t in
-                                                ("torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix"))}
+    node_topics = ("torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix")
+    expected = {"/arm/effort_commands", *(f"/arm/inverse_dynamics/{t}" for t in node_topics)}
+    assert set(topics_of(tmp_path / "out")) == expected
 
 
 def test_offline_processing_writes_every_inputs_terms_whatever_terms_decimation_says(tmp_path, capsys):

@@ -26,9 +26,9 @@ import pytest
 from conftest_ros import CONFIG, DEADLINE, Probe, RosEnv, ros_context, ros_env  # noqa: F401 (fixtures)
 
 from robot_dynamics import RobotModel, load_model
-from robot_dynamics.ros.conversions import joint_state_arrays, joint_state_from_arrays
 from robot_dynamics.ros.diagnostics import values_of
-from robot_dynamics.ros.parameters import resolve_model_file
+from robot_dynamics.ros.messages import joint_state_arrays, joint_state_from_arrays
+from robot_dynamics.ros.model_file import resolve_model_file
 from robot_dynamics.ros.processes import ManagedProcess
 from robot_dynamics.sources import default_model_path
 
@@ -75,7 +75,10 @@ class Wire:
 
         node = self.probe.node
         self.pub = node.create_publisher(JointState, f"{self.namespace}/joint_states", 10)
-        topics = {"effort": (Float64MultiArray, f"{self.namespace}/effort_commands"), "torques": (JointState, f"{self.node_name}/torques")}
+        topics = {
+            "effort": (Float64MultiArray, f"{self.namespace}/effort_commands"),
+            "torques": (JointState, f"{self.node_name}/torques"),
+        }
         topics.update({t: (JointState, f"{self.node_name}/{t}") for t in self.TERMS})
         topics["mass_matrix"] = (Float64MultiArray, f"{self.node_name}/mass_matrix")
         topics["diagnostics"] = (DiagnosticArray, "/diagnostics")
@@ -84,7 +87,8 @@ class Wire:
             self.boxes[key] = box
             self.subs[key] = node.create_subscription(msg_type, topic, box.append, 100)
         self.probe.wait_for_match(self.pub, process=self.process)
-        for key in ("effort", "torques", "inertia", "coriolis", "gravity") + (("mass_matrix",) if self.with_mass_matrix else ()):
+        always = ("effort", "torques", "inertia", "coriolis", "gravity")
+        for key in always + (("mass_matrix",) if self.with_mass_matrix else ()):
             self.wait_for_output(key)
         self.ping()
         return self
@@ -107,10 +111,13 @@ class Wire:
                     self.probe.spin_for(0.3)
                     return
             if not self.process.running() or time.monotonic() > end:
-                raise AssertionError(f"the node does not answer on {self.namespace}/joint_states:\n{self.process.output()[-3000:]}")
+                raise AssertionError(
+                    f"the node does not answer on {self.namespace}/joint_states:\n{self.process.output()[-3000:]}"
+                )
 
     def wait_for_output(self, key: str) -> None:
         """Our subscription has matched the node's publisher (so nothing it publishes from now on is missed)."""
+
         def matched() -> bool:
             if not self.process.running():
                 raise AssertionError(f"the node exited early:\n{self.process.output()}")
@@ -188,7 +195,9 @@ class Wire:
         return self.probe.set_parameters(self.node_name, {k.replace("__", "."): v for k, v in values.items()})
 
 
-def assert_outputs_equal_core(out: Outputs, model: RobotModel, joints: list[str], q, qd, qdd, clamp: bool = True) -> None:
+def assert_outputs_equal_core(
+    out: Outputs, model: RobotModel, joints: list[str], q, qd, qdd, clamp: bool = True
+) -> None:
     """Every output against the core's terms (model order q, qd, qdd), reordered to `joints`."""
     order = [model.joint_names.index(j) for j in joints]
     ref = model.inverse_dynamics(q, qd, qdd)
@@ -198,14 +207,17 @@ def assert_outputs_equal_core(out: Outputs, model: RobotModel, joints: list[str]
     assert np.allclose(out.effort, command, atol=TOL, rtol=0)
     pos, vel, eff = joint_state_arrays(out.torques, joints)
     assert out.torques.name == joints
-    assert np.allclose(pos, np.asarray(q)[order], atol=TOL, rtol=0) and np.allclose(vel, np.asarray(qd)[order], atol=TOL, rtol=0)
+    assert np.allclose(pos, np.asarray(q)[order], atol=TOL, rtol=0)
+    assert np.allclose(vel, np.asarray(qd)[order], atol=TOL, rtol=0)
     assert np.allclose(eff, command, atol=TOL, rtol=0)
     for name, msg in out.terms.items():
         assert msg.name == joints
         assert np.allclose(msg.effort, getattr(ref, name)[order], atol=TOL, rtol=0), name
 
 
-def shuffled_with_extras(rng: np.random.Generator, names: list[str], q, qd, qdd) -> tuple[list[str], list[float], list[float], list[float]]:
+def shuffled_with_extras(
+    rng: np.random.Generator, names: list[str], q, qd, qdd
+) -> tuple[list[str], list[float], list[float], list[float]]:
     """The state with the joints in a random order and two extra joints (NaN values: they must be ignored)."""
     all_names = list(names) + ["gripper_left", "conveyor"]
     values = [list(q) + [math.nan, 1.0], list(qd) + [0.0, math.inf], list(qdd) + [math.nan, 0.0]]
@@ -219,7 +231,7 @@ def start_node(ros_env: RosEnv, name: str, ros_args: list[str], extra_args: tupl
 
 # ---------------------------------------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
-def probe(ros_context) -> Iterator[Probe]:  # noqa: F811 — module scope: one probe for the module's nodes
+def probe(ros_context) -> Iterator[Probe]:
     p = Probe(ros_context, name="test_ros_node_probe")
     yield p
     p.close()
@@ -249,7 +261,16 @@ def arm(ros_env, probe) -> Iterator[Wire]:
 def panda(ros_env, probe) -> Iterator[Wire]:
     """The Panda from config/panda_node.yaml, in /panda, outputs in reverse order, with the mass matrix."""
     joints = [f"panda_joint{k}" for k in range(7, 0, -1)]
-    args = ["--params-file", PANDA_PARAMS, "-p", "publish_mass_matrix:=true", "-p", f"joints:=[{','.join(joints)}]", "-r", "__ns:=/panda"]
+    args = [
+        "--params-file",
+        PANDA_PARAMS,
+        "-p",
+        "publish_mass_matrix:=true",
+        "-p",
+        f"joints:=[{','.join(joints)}]",
+        "-r",
+        "__ns:=/panda",
+    ]
     process = start_node(ros_env, "panda", args)
     try:
         yield Wire(probe, process, "/panda", joints, with_mass_matrix=True).connect()
@@ -262,8 +283,16 @@ def restore(arm) -> Iterator[None]:
     """Put the arm node's runtime parameters back after a test that changes them."""
     yield
     results = arm.set(
-        **{"payload.mass": 0.0, "gravity": [0.0, -9.81, 0.0], "acceleration_source": "message", "max_input_age": 0.0,
-           "friction.viscous": [0.0], "friction.coulomb": [0.0], "wrench.force": [0.0, 0.0, 0.0], "use_sim_time": False}
+        **{
+            "payload.mass": 0.0,
+            "gravity": [0.0, -9.81, 0.0],
+            "acceleration_source": "message",
+            "max_input_age": 0.0,
+            "friction.viscous": [0.0],
+            "friction.coulomb": [0.0],
+            "wrench.force": [0.0, 0.0, 0.0],
+            "use_sim_time": False,
+        }
     )
     assert all(r.successful for r in results), results
 
@@ -346,16 +375,18 @@ BAD_INPUTS = {
 
 
 @pytest.mark.parametrize("case", list(BAD_INPUTS))
-def test_bad_input_is_dropped_with_a_warning_and_the_next_message_is_processed(arm, arm_model, case):
+def test_bad_input_is_rejected_with_a_warning_and_the_next_message_is_processed(arm, arm_model, case):
     reason = case.split(" ")[0]
     out = arm.send_rejected(arm.state(*BAD_INPUTS[case]()), arm.state(*GOOD))
     names, q, qd, qdd = GOOD
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
-    assert re.search(rf"dropped a joint_states message: {reason}: ", arm.process.output()), arm.process.output()[-2000:]
+    output = arm.process.output()
+    assert re.search(rf"rejected a joint_states message: {reason}: ", output), output[-2000:]
 
 
 def test_stamps_going_backwards_when_differentiating(arm, arm_model, restore):
-    assert all(r.successful for r in arm.set(acceleration_source="differentiate", **{"differentiation.cutoff_frequency": 1e4}))
+    results = arm.set(acceleration_source="differentiate", **{"differentiation.cutoff_frequency": 1e4})
+    assert all(r.successful for r in results)
     names, q, _, _ = GOOD
     t = arm.next_stamp()
     arm.send(arm.state(names, q, [0.0, 0.0], stamp_ns=t))
@@ -364,16 +395,17 @@ def test_stamps_going_backwards_when_differentiating(arm, arm_model, restore):
     assert_outputs_equal_core(out, arm_model, arm.joints, q, [0.01, -0.02], qdd)
     good = arm.state(names, q, [0.03, -0.04], stamp_ns=t + 3 * NS // 100)
     arm.send_rejected(arm.state(names, q, [0.02, -0.03], stamp_ns=t - NS), good)
-    assert "dropped a joint_states message: stamp_backwards" in arm.process.output()
+    assert "rejected a joint_states message: stamp_backwards" in arm.process.output()
 
 
 def test_messages_older_than_max_input_age(arm, arm_model, restore):
     assert all(r.successful for r in arm.set(max_input_age=5.0))
     names, q, qd, qdd = GOOD
     now = time.time_ns()
-    out = arm.send_rejected(arm.state(names, q, qd, qdd, stamp_ns=now - 60 * NS), arm.state(names, q, qd, qdd, stamp_ns=now))
+    old, fresh = (arm.state(names, q, qd, qdd, stamp_ns=stamp) for stamp in (now - 60 * NS, now))
+    out = arm.send_rejected(old, fresh)
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
-    assert "dropped a joint_states message: too_old" in arm.process.output()
+    assert "rejected a joint_states message: too_old" in arm.process.output()
 
 
 def test_diagnostics_count_rejections_by_reason(arm):
@@ -390,14 +422,15 @@ def test_diagnostics_count_rejections_by_reason(arm):
     assert int(after["messages processed"]) - int(before["messages processed"]) == 1
 
 
-def test_bytes_that_are_not_a_joint_state_are_dropped_as_undecodable(arm, arm_model):
+def test_bytes_that_are_not_a_joint_state_are_rejected_as_undecodable(arm, arm_model):
     """A raw publisher can put any bytes on the topic (rclpy publishes bytes as they are): counted, never a crash."""
     before = arm.diagnostics()
     arm.pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 40)
     names, q, qd, qdd = GOOD
     out = arm.send(arm.state(*GOOD))
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
-    assert "dropped a joint_states message: undecodable: 44 bytes that are not a sensor_msgs/JointState" in arm.process.output()
+    warning = "rejected a joint_states message: undecodable: 44 bytes that are not a sensor_msgs/JointState"
+    assert warning in arm.process.output()
     after = arm.diagnostics(received_at_least=int(before["messages received"]) + 2)
     assert int(after["rejected: undecodable"]) - int(before["rejected: undecodable"]) == 1
 
@@ -408,25 +441,47 @@ def test_diagnostics_content(arm, arm_model):
     d = arm.diagnostics(received_at_least=5)
     assert "2-DoF RR chain" in d["model"] and "two_link_arm.yaml" in d["model"]
     assert "acceleration_source message" in d["settings"]
-    for key in ("input rate (Hz)", "compute time p50 (us)", "compute time p99 (us)", "callback time p50 (us)", "callback time p99 (us)"):
+    for key in (
+        "input rate (Hz)",
+        "compute time p50 (us)",
+        "compute time p99 (us)",
+        "callback time p50 (us)",
+        "callback time p99 (us)",
+    ):
         assert key in d
     assert float(d["input rate (Hz)"]) >= 0.0
-    for key in ("messages received", "messages processed", "rejected", "effort-limit clamps", "clamped: joint1", "clamped: joint2"):
+    for key in (
+        "messages received",
+        "messages processed",
+        "rejected",
+        "effort-limit clamps",
+        "clamped: joint1",
+        "clamped: joint2",
+    ):
         assert int(d[key]) >= 0
-    for reason in ("empty", "wrong_length", "non_finite", "missing_joint", "duplicate_name", "stamp_backwards", "too_old"):
+    for reason in (
+        "empty",
+        "wrong_length",
+        "non_finite",
+        "missing_joint",
+        "duplicate_name",
+        "stamp_backwards",
+        "too_old",
+    ):
         assert f"rejected: {reason}" in d
 
 
 # ---------------------------------------------------------------------------------------------- parameters
 def test_payload_and_gravity_changes_take_effect_on_the_next_message(arm, restore):
     names, q, qd, qdd = GOOD
-    results = arm.set(**{"payload.mass": 1.5, "payload.com": [0.02, 0.0, 0.0], "payload.inertia": [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-3]})
+    results = arm.set(
+        **{"payload.mass": 1.5, "payload.com": [0.02, 0.0, 0.0], "payload.inertia": [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-3]}
+    )
     assert all(r.successful for r in results), results
-    ref = load_model(default_model_path())
-    ref.set_payload(1.5, [0.02, 0, 0], [1e-3, 0, 0, 1e-3, 0, 1e-3])
+    ref = load_model(default_model_path()).with_payload(1.5, [0.02, 0, 0], [1e-3, 0, 0, 1e-3, 0, 1e-3])
     assert_outputs_equal_core(arm.send(arm.state(names, q, qd, qdd)), ref, arm.joints, q, qd, qdd)
     assert all(r.successful for r in arm.set(gravity=[0.0, 0.0, -9.81]))  # the arm is planar in x-y: no gravity torque
-    ref.set_gravity([0, 0, -9.81])
+    ref = ref.with_gravity([0, 0, -9.81])
     out = arm.send(arm.state(names, q, qd, qdd))
     assert_outputs_equal_core(out, ref, arm.joints, q, qd, qdd)
     assert np.allclose(out.terms["gravity"].effort, 0.0, atol=TOL)
@@ -434,13 +489,18 @@ def test_payload_and_gravity_changes_take_effect_on_the_next_message(arm, restor
 
 def test_friction_and_external_topics_appear_when_configured(arm, restore):
     names, q, qd, qdd = GOOD
-    results = arm.set(**{"friction.viscous": [0.4, 0.2], "friction.coulomb": [0.1], "wrench.force": [0.0, -10.0, 0.0], "wrench.frame": "base"})
+    results = arm.set(
+        **{
+            "friction.viscous": [0.4, 0.2],
+            "friction.coulomb": [0.1],
+            "wrench.force": [0.0, -10.0, 0.0],
+            "wrench.frame": "base",
+        }
+    )
     assert all(r.successful for r in results), results
     arm.wait_for_output("friction")
     arm.wait_for_output("external")
-    ref = load_model(default_model_path())
-    ref.set_friction([0.4, 0.2], 0.1)
-    ref.set_wrench([0, -10.0, 0], [0, 0, 0], "base")
+    ref = load_model(default_model_path()).with_friction([0.4, 0.2], 0.1).with_wrench([0, -10.0, 0], [0, 0, 0], "base")
     out = arm.send(arm.state(names, q, qd, qdd), terms=Wire.TERMS)
     assert_outputs_equal_core(out, ref, arm.joints, q, qd, qdd)
     assert np.any(out.terms["friction"].effort) and np.any(out.terms["external"].effort)
@@ -478,7 +538,9 @@ def test_terms_decimation_publishes_the_terms_of_every_nth_input_and_every_effor
         stamps = [arm.next_stamp() for _ in range(4)]
         for stamp in stamps[:3]:  # the first after the change goes out, the next two do not
             arm.pub.publish(arm.state(names, q, qd, qdd, stamp_ns=stamp))
-        arm.probe.spin_until(lambda: len(arm.boxes["effort"]) >= n_effort + 3, what="three effort commands", process=arm.process)
+        arm.probe.spin_until(
+            lambda: len(arm.boxes["effort"]) >= n_effort + 3, what="three effort commands", process=arm.process
+        )
         out = arm.send(arm.state(names, q, qd, qdd, stamp_ns=stamps[3]))  # the fourth: terms again
         assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
         assert len(arm.boxes["effort"]) == n_effort + 4  # every input has its effort command
@@ -491,9 +553,12 @@ def test_terms_decimation_publishes_the_terms_of_every_nth_input_and_every_effor
 
 
 def test_sim_time_stamps_are_copied_and_age_and_diagnostics_use_the_sim_clock(arm, arm_model, probe, restore):
+    from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from robot_dynamics.ros.conversions import ns_to_time
+    def ns_to_time(ns: int) -> Time:
+        sec, nanosec = divmod(ns, NS)
+        return Time(sec=sec, nanosec=nanosec)
 
     clock = probe.node.create_publisher(Clock, "/clock", 10)
     try:
@@ -507,7 +572,8 @@ def test_sim_time_stamps_are_copied_and_age_and_diagnostics_use_the_sim_clock(ar
             clock.publish(Clock(clock=ns_to_time(sim_now)))
             probe.spin_for(0.05)
             return any(
-                m.status and m.status[0].name == name and m.header.stamp == ns_to_time(sim_now) for m in arm.boxes["diagnostics"][-3:]
+                m.status and m.status[0].name == name and m.header.stamp == ns_to_time(sim_now)
+                for m in arm.boxes["diagnostics"][-3:]
             )
 
         probe.spin_until(on_sim_clock, what="diagnostics stamped with the sim clock")
@@ -528,14 +594,23 @@ def test_sim_time_stamps_are_copied_and_age_and_diagnostics_use_the_sim_clock(ar
     "args, needle",
     [
         (["-p", "model_file:=/no/such/robot.urdf"], "no such file: /no/such/robot.urdf"),
-        (["-p", "model_file:=package://no_such_package/robot.urdf"], "package 'no_such_package' is not in the ament index"),
+        (
+            ["-p", "model_file:=package://no_such_package/robot.urdf"],
+            "package 'no_such_package' is not in the ament index",
+        ),
         (["--params-file", PANDA_PARAMS, "-p", "tip_link:=panda_nose"], "unknown tip_link 'panda_nose'"),
         (["--params-file", ARM_PARAMS, "-p", "payload.mass:=-2.0"], "payload.mass"),
         (["--params-file", ARM_PARAMS, "-p", "gravity:=[0.0, 1.0]"], "gravity must be 3 numbers"),
         (["--params-file", ARM_PARAMS, "-p", "joints:=[joint1, elbow]"], "unknown joint(s) 'elbow'"),
         (["--params-file", ARM_PARAMS, "-p", "acceleration_source:=sometimes"], "acceleration_source must be one of"),
-        (["--params-file", ARM_PARAMS, "-p", "qos.input.reliability:=mostly"], "qos.input.reliability must be one of"),
-        (["--params-file", ARM_PARAMS, "-p", "robot_description:=<robot/>"], "robot_description and model_file are both set"),
+        (
+            ["--params-file", ARM_PARAMS, "-p", "qos_overrides./joint_states.subscription.reliability:=mostly"],
+            "qos_overrides for /joint_states: ",
+        ),
+        (
+            ["--params-file", ARM_PARAMS, "-p", "robot_description:=<robot/>"],
+            "robot_description and model_file are both set",
+        ),
         (["-p", "robot_description:=not xml"], "robot_description parameter: not URDF XML"),
         (["--params-file", "/no/such/params.yaml"], "params.yaml"),
         # a params file given as the model: the file is named once, then what is wrong in it
@@ -572,7 +647,8 @@ def test_a_bad_robot_description_on_the_topic_ends_the_node_with_one_line(ros_en
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_sigint_and_sigterm_end_the_node_cleanly_within_2_s(ros_env, probe, sig, executor):
     namespace = f"/stop_{sig.name.lower()}_{executor}"
-    process = start_node(ros_env, "stop", ["--params-file", ARM_PARAMS, "-p", f"executor:={executor}", "-r", f"__ns:={namespace}"])
+    args = ["--params-file", ARM_PARAMS, "-p", f"executor:={executor}", "-r", f"__ns:={namespace}"]
+    process = start_node(ros_env, "stop", args)
     try:
         wire = Wire(probe, process, namespace, ["joint1", "joint2"]).connect()
         wire.send(wire.state(*GOOD))  # it is up and working
@@ -584,13 +660,17 @@ def test_sigint_and_sigterm_end_the_node_cleanly_within_2_s(ros_env, probe, sig,
         process.stop()
 
 
-# ---------------------------------------------------------------------------------------------- the demo, the launch file
+# ------------------------------------------------------------------------------------ the demo, the launch file
 def test_the_demo_runs_the_node_over_dds_and_writes_the_plot(ros_env, tmp_path):
     """`robot-dynamics demo`: the node as a subprocess, the trajectory over DDS, the PNG; nothing left running."""
     plot = tmp_path / "terms.png"
     result = subprocess.run(
         [sys.executable, "-m", "robot_dynamics", "demo", "--duration", "1", "--plot", str(plot)],
-        env=dict(ros_env.env), capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        env=dict(ros_env.env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "100 of 100 inputs answered" in result.stdout and "= 0.0e+00 N·m" in result.stdout
@@ -609,6 +689,7 @@ def test_the_demo_runs_the_node_over_dds_and_writes_the_plot(ros_env, tmp_path):
 
 def test_the_launch_file_passes_only_the_given_model_arguments(monkeypatch):
     """launch/launch_ros are not installed here: stand-ins record what the launch file builds."""
+
     class Recorder:
         def __init__(self, *args, **kwargs):
             self.args, self.kwargs = args, kwargs
@@ -638,8 +719,18 @@ def test_the_launch_file_passes_only_the_given_model_arguments(monkeypatch):
     description = module.generate_launch_description()
     actions = description.args[0]
     declared = {a.args[0] for a in actions if isinstance(a, Recorder) and a.args and isinstance(a.args[0], str)}
-    assert {"params_file", "model_file", "robot_description", "base_link", "tip_link", "joint_states", "effort_commands",
-            "namespace", "node_name", "use_sim_time"} <= declared
+    assert {
+        "params_file",
+        "model_file",
+        "robot_description",
+        "base_link",
+        "tip_link",
+        "joint_states",
+        "effort_commands",
+        "namespace",
+        "node_name",
+        "use_sim_time",
+    } <= declared
     opaque = actions[-1]
     LaunchConfiguration.given = {"tip_link": "panda_hand", "use_sim_time": "true"}
     (node,) = opaque.kwargs["function"](None)
