@@ -3,11 +3,12 @@
     python bench/compute.py            # the full run (a few minutes)
     python bench/compute.py --quick    # fewer repetitions and samples (well under a minute once compiled)
 
-P1  one sample, all terms and the total: our `RobotModel.inverse_dynamics` (the full public call) and the raw kernel
-    calls `fast.lagrange_terms` (three terms) and `fast.lagrange_terms_and_sum` (and the total), as ratios to
-    Pinocchio computing the same outputs (rnea for the total, computeGeneralizedGravity, nonLinearEffects;
-    inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda) ≤ 0.5.
-P2  batch throughput over N samples: our batch call against `pin.rnea` in a Python loop. Target ≥ 3.
+P1  one sample, all terms and the total: our `RobotModel.inverse_dynamics` (the full public call) and the kernel's
+    entry point `fast.inverse_dynamics(model.kernel, q, qd, qdd)` (the same one pass: D q̈, h, C, τ_f, Jᵀw and τ),
+    as ratios to Pinocchio computing the same outputs (rnea for the total, computeGeneralizedGravity,
+    nonLinearEffects; inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda) ≤ 0.5.
+P2  batch throughput over N samples: our batch call (the same entry point on (N, n) arrays) against `pin.rnea` in a
+    Python loop. Target ≥ 3.
 P3  growth of the single-sample time from 6 to 48 joints: the exponent of a log-log least-squares fit. Target ≤ 1.3.
 
 Robots: the lecture's two-link arm (config/two_link_arm.yaml), UR5 and Franka Panda (example-robot-data URDFs; the
@@ -218,18 +219,15 @@ def agreement(robot: Robot) -> tuple[float, float]:
 
 
 def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
-    model, chain, pm = robot.model, robot.model.chain, robot.pin_model
+    model, kernel, pm = robot.model, robot.model.kernel, robot.pin_model
     pd = pm.createData()
-    q, qd, qdd = (x[0] for x in states(model.dof, 1, seed=1))
+    q, qd, qdd = (np.ascontiguousarray(x[0]) for x in states(model.dof, 1, seed=1))
 
     def ours_full():
         return model.inverse_dynamics(q, qd, qdd).total
 
     def ours_kernel():
-        return fast.lagrange_terms(chain, q, qd, qdd)
-
-    def ours_kernel_total():
-        return fast.lagrange_terms_and_sum(chain, q, qd, qdd)
+        return fast.inverse_dynamics(kernel, q, qd, qdd)
 
     def pinocchio():
         return pin_terms(pm, pd, q, qd, qdd)
@@ -237,7 +235,7 @@ def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
     def pin_rnea():
         return pin.rnea(pm, pd, q, qd, qdd)
 
-    methods = {"full": ours_full, "terms": ours_kernel, "terms+total": ours_kernel_total, "pin": pinocchio}
+    methods = {"full": ours_full, "kernel": ours_kernel, "pin": pinocchio}
     methods["pin_rnea"] = pin_rnea
     for fn in methods.values():
         fn()
@@ -245,7 +243,7 @@ def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
 
 
 def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
-    model, chain, pm = robot.model, robot.model.chain, robot.pin_model
+    model, kernel, pm = robot.model, robot.model.kernel, robot.pin_model
     pd = pm.createData()
     Q, Qd, Qdd = states(model.dof, samples, seed=2)
     threads = numba.get_num_threads()
@@ -257,12 +255,12 @@ def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
         return out
 
     def ours_batch():
-        return fast.lagrange_terms_and_sum(chain, Q, Qd, Qdd)
+        return fast.inverse_dynamics(kernel, Q, Qd, Qdd)
 
     def ours_batch_serial():
         numba.set_num_threads(1)  # the batch call then takes its one-thread kernel
         try:
-            return fast.lagrange_terms_and_sum(chain, Q, Qd, Qdd)
+            return fast.inverse_dynamics(kernel, Q, Qd, Qdd)
         finally:
             numba.set_num_threads(threads)
 
@@ -332,11 +330,9 @@ def main() -> None:
     t0 = time.perf_counter()
     for r in robots:  # compile (or load from numba's cache) every kernel before timing anything
         n = r.model.dof
-        r.model.inverse_dynamics(*(x[0] for x in states(n, 1, 0)))
-        fast.lagrange_terms_and_sum(r.model.chain, *(x[0] for x in states(n, 1, 0)))
+        r.model.inverse_dynamics(*(np.ascontiguousarray(x[0]) for x in states(n, 1, 0)))
         for batch in (2, 2 * fast._PARALLEL_MIN_SAMPLES):
-            fast.lagrange_terms(r.model.chain, *states(n, batch, 0))
-            fast.lagrange_terms_and_sum(r.model.chain, *states(n, batch, 0))
+            r.model.inverse_dynamics(*states(n, batch, 0))
         r.model.mass_matrix(np.zeros(n))
     warm = time.perf_counter() - t0
 
@@ -354,8 +350,7 @@ def main() -> None:
     print()
     print(f"P1  one sample, µs per call: median of {reps} interleaved repetitions × {calls} calls")
     print("    full   model.inverse_dynamics(q, qd, qdd).total: the public call (checks, friction, wrench, Terms)")
-    print("    terms  fast.lagrange_terms(chain, q, qd, qdd): the raw kernel call, the three terms")
-    print("    +total fast.lagrange_terms_and_sum: the raw kernel call, the three terms and their sum")
+    print("    kernel fast.inverse_dynamics(model.kernel, q, qd, qdd): the kernel's entry point, the (6, n) block")
     print("    pin    rnea + nonLinearEffects + computeGeneralizedGravity; inertia = rnea − nle, Coriolis = nle − g")
     p1_results, rows = {}, []
     for r in robots:
@@ -363,21 +358,20 @@ def main() -> None:
         p1_results[r.name] = t
         rows.append(
             [r.name, r.model.dof]
-            + [f"{np.median(t[k]) * 1e6:.2f}" for k in ("full", "terms", "terms+total", "pin", "pin_rnea")]
-            + [f"{ratio(t[k], t['pin']):.2f}" for k in ("full", "terms", "terms+total")]
+            + [f"{np.median(t[k]) * 1e6:.2f}" for k in ("full", "kernel", "pin", "pin_rnea")]
+            + [f"{ratio(t[k], t['pin']):.2f}" for k in ("full", "kernel")]
         )
-    table(["robot", "n", "full", "terms", "+total", "pin", "pin rnea", "full/pin", "terms/pin", "+total/pin"], rows)
+    table(["robot", "n", "full", "kernel", "pin", "pin rnea", "full/pin", "kernel/pin"], rows)
     panda = p1_results["Panda"]
     print(
-        f"  P1 Panda (target ≤ {TARGET_P1}): raw kernel call {ratio(panda['terms+total'], panda['pin']):.2f} with the "
-        f"total, {ratio(panda['terms'], panda['pin']):.2f} for the terms alone; "
+        f"  P1 Panda (target ≤ {TARGET_P1}): kernel entry point {ratio(panda['kernel'], panda['pin']):.2f}; "
         f"full public call {ratio(panda['full'], panda['pin']):.2f}"
     )
 
     print()
     print(f"P2  batch of {samples} samples, ns per sample: median of {batch_reps} interleaved repetitions")
     threads = numba.get_num_threads()
-    print(f"    batch  fast.lagrange_terms_and_sum on (N, n) arrays, {threads} threads; serial: the same, 1 thread")
+    print(f"    batch  fast.inverse_dynamics on (N, n) arrays, {threads} threads; serial: the same, 1 thread")
     print("    model  model.inverse_dynamics(Q, Qd, Qdd).total;  pin loop: out[i] = pin.rnea(...) in a Python loop")
     p2_results, rows = {}, []
     for r in robots:
@@ -400,7 +394,7 @@ def main() -> None:
     print("P3  growth with n over the synthetic chains: exponent of a log-log least-squares fit of time against n")
     sizes = list(SYNTHETIC_SIZES)
     synth = {r.model.dof: r for r in robots if r.name.startswith("random-")}
-    keys = ("terms", "terms+total", "full", "pin")
+    keys = ("kernel", "full", "pin")
     column = {k: [float(np.median(p1_results[synth[n].name][k])) for n in sizes] for k in keys}
     per_sample = []
     threads = numba.get_num_threads()
@@ -408,24 +402,23 @@ def main() -> None:
     try:  # the one-thread batch's time per sample: the kernel's own work, without the per-call overhead
         for n in sizes:
             Q = states(n, 2000, 4)
-            chain = synth[n].model.chain
-            times = interleaved({"batch": lambda: fast.lagrange_terms(chain, *Q)}, 5, 3)["batch"]
+            kernel = synth[n].model.kernel
+            times = interleaved({"batch": lambda: fast.inverse_dynamics(kernel, *Q)}, 5, 3)["batch"]
             per_sample.append(float(np.median(times)) / 2000)
     finally:
         numba.set_num_threads(threads)
     ex_sizes = [n for n in sizes if n in explicit_reps]
     ex_times = {n: explicit_time(synth[n], explicit_reps[n]) for n in ex_sizes}
     rows = [
-        [n] + [f"{column[k][i] * 1e6:.2f}" for k in ("terms", "terms+total", "full")]
+        [n] + [f"{column[k][i] * 1e6:.2f}" for k in ("kernel", "full")]
         + [f"{per_sample[i] * 1e6:.3f}", f"{column['pin'][i] * 1e6:.2f}",
          f"{ex_times[n] * 1e3:.1f}" if n in ex_times else "—"]
         for i, n in enumerate(sizes)
     ]  # fmt: skip
-    table(["n", "terms µs", "+total µs", "full µs", "1-thread batch µs/sample", "pin µs", "explicit ms"], rows)
+    table(["n", "kernel µs", "full µs", "1-thread batch µs/sample", "pin µs", "explicit ms"], rows)
     fits = {k: exponent(sizes, v) for k, v in column.items()}
     print(
-        f"  exponent (target ≤ {TARGET_P3}): raw kernel call {fits['terms+total']:.2f} (terms alone "
-        f"{fits['terms']:.2f}); full call {fits['full']:.2f}; "
+        f"  exponent (target ≤ {TARGET_P3}): kernel entry point {fits['kernel']:.2f}; full call {fits['full']:.2f}; "
         f"1-thread batch per sample {exponent(sizes, per_sample):.2f}; "
         f"Pinocchio {fits['pin']:.2f}"
     )

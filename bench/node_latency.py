@@ -108,7 +108,7 @@ def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
     values = node_parameters()
     model = load_model(resolve_model_file(values["model_file"]), base_link=values["base_link"], tip_link=values["tip_link"])
     runtime = RuntimeConfig.from_values({k: v for k, v in values.items()})
-    apply_to_model(model, runtime)
+    model = apply_to_model(model, runtime)
     pipeline = FeedforwardPipeline(model, settings=runtime.settings())
     table = {}
     for k in range(count):

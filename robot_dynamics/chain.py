@@ -1,4 +1,7 @@
-"""Chain: the plain arrays that the numerical kernels read (numpy only, no behaviour)."""
+"""Chain: the plain arrays that the numerical kernels read (numpy only, no behaviour).
+
+A RobotModel's chain holds read-only arrays: the compiled kernels' tables are built from them once, with the model.
+"""
 
 from __future__ import annotations
 

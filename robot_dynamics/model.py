@@ -1,4 +1,4 @@
-"""RobotModel and its plain data: joints, rigid bodies, payload, friction, external wrench.
+"""RobotModel: a serial chain with its rigid bodies, and the Lagrange–Euler terms of its inverse dynamics.
 
 A model is an n-joint serial chain. Joint k moves link k relative to link k−1 by
 
@@ -11,8 +11,7 @@ T_j = A_1 ⋯ A_j is link j's pose in the base frame; link j's rigid body is giv
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Callable, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,181 +19,30 @@ from numpy.typing import ArrayLike, NDArray
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
+from robot_dynamics.parts import (
+    Friction,
+    Joint,
+    RigidBody,
+    Terms,
+    Wrench,
+    WrenchFrame,
+    checked_friction,
+    checked_scalar,
+    checked_vector,
+    checked_wrench,
+    inertia_tensor,
+)
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
 
 Vector = NDArray[np.float64]
 Method = Literal["fast", "explicit"]
-WrenchFrame = Literal["tip", "base"]
-
-# Physical validity is checked with a tolerance relative to the body's own scale, so that rounding in a file
-# (a cylinder's inertia written to six digits) is not called unphysical.
-_VALIDITY_RTOL = 1e-9
-
-
-@dataclass(frozen=True)
-class RigidBody:
-    """Mass m, centre of mass c and inertia tensor I_c about c, all in the axes of the frame the body is given in."""
-
-    mass: float = 0.0
-    com: Vector = field(default_factory=lambda: np.zeros(3))
-    inertia: Matrix = field(default_factory=lambda: np.zeros((3, 3)))
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "com", np.array(self.com, dtype=float).reshape(3))
-        object.__setattr__(self, "inertia", np.array(self.inertia, dtype=float).reshape(3, 3))
-
-    def inertia_about_origin(self) -> Matrix:
-        """I_o = I_c + m (|c|² 1 − c cᵀ), the parallel-axis theorem."""
-        c = self.com
-        return self.inertia + self.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
-
-    def pseudo_inertia(self) -> Matrix:
-        """J = [[tr(I_o)/2 · 1 − I_o, m c], [m cᵀ, m]], the lecture's 4x4 pseudo-inertia (∫ r̄ r̄ᵀ dm)."""
-        I_o = self.inertia_about_origin()
-        J = np.zeros((4, 4))
-        J[:3, :3] = 0.5 * np.trace(I_o) * np.eye(3) - I_o
-        J[:3, 3] = J[3, :3] = self.mass * self.com
-        J[3, 3] = self.mass
-        return J
-
-    def transformed(self, T: Matrix) -> RigidBody:
-        """The same body described in frame A, given T = pose of its frame B in A: c' = R c + p, I' = R I Rᵀ."""
-        R, p = T[:3, :3], T[:3, 3]
-        return RigidBody(self.mass, R @ self.com + p, R @ self.inertia @ R.T)
-
-    def __add__(self, other: RigidBody) -> RigidBody:
-        """Two bodies in one frame, rigidly joined: masses add, c is the weighted mean, inertias add about it."""
-        m = self.mass + other.mass
-        if m == 0.0:
-            return RigidBody(0.0, np.zeros(3), self.inertia + other.inertia)
-        c = (self.mass * self.com + other.mass * other.com) / m
-        I_o = self.inertia_about_origin() + other.inertia_about_origin()
-        return RigidBody(m, c, I_o - m * (float(c @ c) * np.eye(3) - np.outer(c, c)))
-
-    def validate(self, where: str) -> None:
-        """Raise ModelError unless m ≥ 0, everything is finite, I_c is symmetric and the pseudo-inertia J ⪰ 0.
-
-        J ⪰ 0 is the full condition for a physically realisable body (Wensing, Kim & Slotine 2017): it implies
-        I_c ⪰ 0 and the triangle inequalities Ixx + Iyy ≥ Izz of the principal moments.
-        """
-        if not (np.isfinite(self.mass) and np.all(np.isfinite(self.com)) and np.all(np.isfinite(self.inertia))):
-            raise ModelError(f"{where}: mass, centre of mass and inertia must be finite numbers")
-        if self.mass < 0.0:
-            raise ModelError(f"{where}: negative mass {self.mass:g} kg")
-        I = self.inertia
-        scale = max(float(np.max(np.abs(I))), 1e-300)
-        if np.max(np.abs(I - I.T)) > _VALIDITY_RTOL * scale:
-            raise ModelError(f"{where}: inertia tensor is not symmetric")
-        moments = np.linalg.eigvalsh(I)
-        if moments[0] < -_VALIDITY_RTOL * scale:
-            raise ModelError(f"{where}: inertia not physically valid: a principal moment is negative ({moments[0]:g})")
-        a, b, c = moments
-        if a + b < c - 1e-6 * scale:
-            raise ModelError(
-                f"{where}: inertia not physically valid: principal moments {a:g}, {b:g}, {c:g} break the triangle "
-                "inequality (the two smaller must add to at least the largest)"
-            )
-
-
-@dataclass(frozen=True)
-class Joint:
-    """One moving joint: A(q) = before · exp(Q q) · after, Q about/along the unit `axis` in the frame between."""
-
-    name: str
-    kind: int  # REVOLUTE or PRISMATIC
-    axis: Vector
-    before: Matrix
-    after: Matrix
-    effort_limit: float | None = None
-
-    def __post_init__(self) -> None:
-        axis = np.array(self.axis, dtype=float).reshape(3)
-        norm = float(np.linalg.norm(axis))
-        if not norm > 1e-12:
-            raise ModelError(f"joint '{self.name}': axis {axis.tolist()} has no direction")
-        object.__setattr__(self, "axis", axis / norm)  # the generators assume a unit axis
-
-    @property
-    def kind_name(self) -> str:
-        return "revolute" if self.kind == REVOLUTE else "prismatic"
-
-
-@dataclass(frozen=True)
-class Friction:
-    """τ_f = viscous · q̇ + coulomb · tanh(q̇ / smoothing): Coulomb friction smoothed within ±smoothing of q̇ = 0."""
-
-    viscous: Vector
-    coulomb: Vector
-    smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
-
-    active: bool = field(init=False)  # decided once: the 1 kHz path must not re-scan the coefficients
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "active", bool(np.any(self.viscous) or np.any(self.coulomb)))
-
-    def table(self, n: int) -> Matrix:
-        """(n, 3) rows (viscous, coulomb, smoothing), as the compiled kernel reads them (scalars apply to every joint)."""
-        viscous, coulomb = np.broadcast_to(self.viscous, n), np.broadcast_to(self.coulomb, n)
-        return np.column_stack([viscous, coulomb, np.full(n, float(self.smoothing))])
-
-    def torque(self, qd: Vector) -> Vector:
-        """τ_f for one state (n,) or a batch (N, n)."""
-        return self.viscous * qd + self.coulomb * np.tanh(qd / self.smoothing)
-
-
-@dataclass(frozen=True)
-class Wrench:
-    """A constant wrench w = (force, torque) that the robot exerts on its environment at the tip frame's origin.
-
-    Expressed in the tip frame (it turns with the tool) or the base frame. The joint torque needed to hold it is
-    +Jᵀ w, J the tip's geometric Jacobian (linear rows first) in the same frame as w. Equivalently the environment
-    pushes back with −w, and the equation of motion is D q̈ + h + C = τ + Jᵀ(−w).
-    """
-
-    force: Vector
-    torque: Vector
-    frame: WrenchFrame = "tip"
-    active: bool = field(init=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "active", bool(np.any(self.force) or np.any(self.torque)))
-
-    def vector(self) -> Vector:
-        """(7,) = (force, torque, 1.0 if in the tip frame else 0.0), as the compiled kernel reads it."""
-        return np.concatenate([np.ravel(self.force), np.ravel(self.torque), [1.0 if self.frame == "tip" else 0.0]]).astype(np.float64)
-
-    def on_base(self, tip_rotation: Matrix) -> Vector:
-        """w = (force, torque) in the base frame, given the tip's rotation R (one (3, 3) or a batch (N, 3, 3))."""
-        w = np.concatenate([self.force, self.torque])
-        if self.frame == "base":
-            return w
-        return np.concatenate([tip_rotation @ self.force, tip_rotation @ self.torque], axis=-1)
-
-
-@dataclass(slots=True)  # not frozen: a frozen dataclass's __init__ costs ~1 µs, a tenth of a 1 kHz sample's work
-class Terms:
-    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum.
-
-    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w; leave `total` out and it is added up here.
-    """
-
-    inertia: Vector  # D(q) q̈
-    coriolis: Vector  # h(q, q̇)
-    gravity: Vector  # C(q)
-    friction: Vector  # τ_f(q̇)
-    external: Vector  # +Jᵀ w
-    total: Vector = None  # type: ignore[assignment]
-
-    def __post_init__(self) -> None:
-        if self.total is None:
-            self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external
 
 
 class RobotModel:
     """A serial chain with its rigid bodies, and the Lagrange–Euler terms of its inverse dynamics.
 
-    Gravity, payload, friction and the external wrench can be changed at any time; the chain's geometry and
-    bodies are fixed at load time.
+    A model is a value: `with_gravity`, `with_payload`, `with_friction` and `with_wrench` return a new model and
+    leave this one as it is. The constructor builds the compiled kernels' tables (and their scratch) once.
     """
 
     def __init__(
@@ -208,6 +56,9 @@ class RobotModel:
         tip_link: str = "tip",
         source: str = "<model>",
         locked_joints: tuple[str, ...] = (),
+        payload: RigidBody | None = None,
+        friction: Friction | None = None,
+        wrench: Wrench | None = None,
     ) -> None:
         if not joints:
             raise ModelError("the chain has no moving joints", source=source)
@@ -218,23 +69,44 @@ class RobotModel:
             raise ModelError(f"duplicate joint names in {names}", source=source)
         for joint, body in zip(joints, bodies):
             body.validate(f"{source}: body of the link moved by joint '{joint.name}'")
-        self.source = source
-        self.base_link = base_link
-        self.tip_link = tip_link
-        self.locked_joints = tuple(locked_joints)
+        n = len(joints)
+        if payload is not None:
+            payload.validate("payload")
+        self._source = source
+        self._base_link = base_link
+        self._tip_link = tip_link
+        self._locked_joints = tuple(locked_joints)
         self._joints = tuple(joints)
         self._bodies = tuple(bodies)
         self._tip = np.eye(4) if tip is None else np.array(tip, dtype=float)
-        n = len(joints)
-        self._gravity = np.zeros(3)
-        self._payload: RigidBody | None = None
-        self._friction = Friction(np.zeros(n), np.zeros(n))
-        self._wrench = Wrench(np.zeros(3), np.zeros(3))
-        self._loads_cache: tuple[Chain, Friction, Wrench, Vector] | None = None
-        self.set_gravity(gravity)
+        self._gravity = checked_vector(gravity, 3, "gravity")
+        self._payload = payload if payload is not None and payload.mass > 0.0 else None  # mass 0: no payload
+        f = Friction(0.0, 0.0) if friction is None else friction
+        self._friction = checked_friction(f.viscous, f.coulomb, f.smoothing, n)
+        w = Wrench(np.zeros(3), np.zeros(3)) if wrench is None else wrench
+        self._wrench = checked_wrench(w.force, w.torque, w.frame)
         self._chain = self._build_chain()
+        self._kernel = fast.Kernel.of(self._chain, self._friction.table(n), self._wrench.vector())
 
     # ------------------------------------------------------------------ plain facts
+    @property
+    def source(self) -> str:
+        """Where the model came from (a file, or a placeholder in angle brackets)."""
+        return self._source
+
+    @property
+    def base_link(self) -> str:
+        return self._base_link
+
+    @property
+    def tip_link(self) -> str:
+        return self._tip_link
+
+    @property
+    def locked_joints(self) -> tuple[str, ...]:
+        """Moving joints off the chain, held at position 0 when the model was loaded."""
+        return self._locked_joints
+
     @property
     def joints(self) -> tuple[Joint, ...]:
         return self._joints
@@ -275,13 +147,19 @@ class RobotModel:
 
     @property
     def chain(self) -> Chain:
+        """The arrays the dynamics reads (read-only), payload and gravity included."""
         return self._chain
+
+    @property
+    def kernel(self) -> fast.Kernel:
+        """The compiled kernels' tables and scratch, for calling `dynamics.fast` directly."""
+        return self._kernel
 
     def describe(self) -> str:
         """The model in one line."""
         kinds = "".join("R" if j.kind == REVOLUTE else "P" for j in self._joints)
         extra = []
-        if self._payload is not None and self._payload.mass > 0:
+        if self._payload is not None:
             extra.append(f"payload {self._payload.mass:g} kg")
         if self._friction.active:
             extra.append("friction")
@@ -293,60 +171,61 @@ class RobotModel:
         tail = f"; {'; '.join(extra)}" if extra else ""
         return f"{self.source}: {self.dof}-DoF {kinds} chain {self.base_link} → {self.tip_link}, g = ({g}){tail}"
 
-    # ------------------------------------------------------------------ configuration without reloading
-    def set_gravity(self, gravity: ArrayLike) -> None:
-        """Set the gravity vector (m/s², base frame)."""
-        g = _vector(gravity, 3, "gravity")
-        self._gravity = g
-        if hasattr(self, "_chain"):
-            self._chain = replace(self._chain, gravity=g.copy())
+    # ------------------------------------------------------------------ the same robot, configured otherwise
+    def with_gravity(self, gravity: ArrayLike) -> RobotModel:
+        """This model with the gravity vector g (m/s², base frame)."""
+        return self._with(gravity=checked_vector(gravity, 3, "gravity"))
 
-    def set_payload(self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> None:
-        """Attach a payload to the tip link: mass, centre of mass and inertia about it, in the tip frame.
+    def with_payload(
+        self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None
+    ) -> RobotModel:
+        """This model with a payload on the tip link: mass, centre of mass and inertia about it, in the tip frame.
 
         It adds to the last link's own body; it never replaces it. `inertia` is a 3x3 tensor or the six values
-        (ixx, ixy, ixz, iyy, iyz, izz) in URDF's sign convention; default zero (a point mass).
+        (ixx, ixy, ixz, iyy, iyz, izz) in URDF's sign convention; default zero (a point mass). Mass 0: no payload.
         """
         I = np.zeros((3, 3)) if inertia is None else inertia_tensor(inertia, "payload.inertia")
-        body = RigidBody(_scalar(mass, "payload.mass"), _vector(com, 3, "payload.com"), I)
+        body = RigidBody(checked_scalar(mass, "payload.mass"), checked_vector(com, 3, "payload.com"), I)
         body.validate("payload")
-        self._payload = body
-        self._chain = self._build_chain()
+        return self._with(payload=body)
 
-    def clear_payload(self) -> None:
-        """Remove the payload."""
-        self._payload = None
-        self._chain = self._build_chain()
+    def with_friction(self, viscous: ArrayLike = 0.0, coulomb: ArrayLike = 0.0, smoothing: float = 1e-3) -> RobotModel:
+        """This model with per-joint viscous (N·m·s/rad) and Coulomb (N·m) friction; scalars apply to every joint."""
+        return self._with(friction=checked_friction(viscous, coulomb, smoothing, self.dof))
 
-    def set_friction(self, viscous: ArrayLike = 0.0, coulomb: ArrayLike = 0.0, smoothing: float = 1e-3) -> None:
-        """Per-joint viscous (N·m·s/rad) and Coulomb (N·m) friction; scalars apply to every joint."""
-        n = self.dof
-        v = _per_joint(viscous, n, "friction.viscous")
-        c = _per_joint(coulomb, n, "friction.coulomb")
-        if np.any(v < 0) or np.any(c < 0):
-            raise ModelError("friction coefficients must be ≥ 0")
-        s = _scalar(smoothing, "friction.smoothing")
-        if not s > 0.0:
-            raise ModelError(f"friction.smoothing must be > 0, got {s:g}")
-        self._friction = Friction(v, c, s)
+    def with_wrench(
+        self, force: ArrayLike = (0, 0, 0), torque: ArrayLike = (0, 0, 0), frame: WrenchFrame = "tip"
+    ) -> RobotModel:
+        """This model with the constant wrench the robot exerts at the tip (see `Wrench` for the sign convention)."""
+        return self._with(wrench=checked_wrench(force, torque, frame))
 
-    def set_wrench(self, force: ArrayLike = (0, 0, 0), torque: ArrayLike = (0, 0, 0), frame: WrenchFrame = "tip") -> None:
-        """Set the constant wrench the robot exerts at the tip (see `Wrench` for the sign convention)."""
-        if frame not in ("tip", "base"):
-            raise ModelError(f"wrench.frame must be 'tip' or 'base', got {frame!r}")
-        self._wrench = Wrench(_vector(force, 3, "wrench.force"), _vector(torque, 3, "wrench.torque"), frame)
+    def _with(self, **changes: object) -> RobotModel:
+        """A new model of the same chain, with some of its settings changed."""
+        settings: dict[str, object] = {
+            "gravity": self._gravity,
+            "tip": self._tip,
+            "base_link": self.base_link,
+            "tip_link": self.tip_link,
+            "source": self.source,
+            "locked_joints": self.locked_joints,
+            "payload": self._payload,
+            "friction": self._friction,
+            "wrench": self._wrench,
+        }
+        return RobotModel(list(self._joints), list(self._bodies), **{**settings, **changes})  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ the terms
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw, for one state (n,) or a batch (N, n)."""
         if method == "fast":
-            q, qd, qdd = self._states(q, qd, qdd, finite=False)
-            try:  # the compiled kernel checks finiteness itself, so the good path pays for it once
-                terms = fast.feedforward_terms(self._chain, q, qd, qdd, self._loads())
+            if not _ready3(q, qd, qdd):
+                q, qd, qdd = self._states(q, qd, qdd, finite=False)
+            try:  # the compiled kernel checks shapes and finiteness itself, so the good path pays for it once
+                out = fast.inverse_dynamics(self._kernel, q, qd, qdd)  # type: ignore[arg-type]
             except StateError:
                 self._states(q, qd, qdd)  # names the offending array
                 raise
-            return Terms(*terms)
+            return Terms(out[0], out[1], out[2], out[3], out[4], out[5])
         if method != "explicit":
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
         # The reference: the lecture's sums, numpy's friction and Jᵀw from the Jacobian, added up in Terms.
@@ -358,10 +237,10 @@ class RobotModel:
 
     def mass_matrix(self, q: ArrayLike, *, method: Method = "fast") -> Matrix:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
-        (q,) = self._states(q)
         if method == "explicit":
+            (q,) = self._states(q)
             return explicit.mass_matrix(self._chain, q)
-        return fast.mass_matrix(self._chain, q)
+        return self._fast(fast.mass_matrix, q)
 
     def coefficients(self, q: ArrayLike) -> tuple[Matrix, Matrix, Vector]:
         """The lecture's coefficients at one configuration: D_ic (n, n), h_icd (n, n, n) and C_i (n,)."""
@@ -372,42 +251,41 @@ class RobotModel:
 
     def tip_pose(self, q: ArrayLike) -> Matrix:
         """The tip frame's pose in the base frame, (4, 4) — or (N, 4, 4) for a batch."""
-        (q,) = self._states(q)
-        return fast.tip_pose(self._chain, q)
+        return self._fast(fast.tip_pose, q)
 
     def tip_jacobian(self, q: ArrayLike) -> Matrix:
         """The tip's geometric Jacobian in the base frame, (6, n) or (N, 6, n): rows (velocity of the tip origin; ω)."""
-        (q,) = self._states(q)
-        return fast.tip_jacobian(self._chain, q)
+        return self._fast(fast.tip_jacobian, q)
 
     def external_term(self, q: ArrayLike) -> Vector:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
         zero = np.zeros_like(q)
-        return fast.feedforward_terms(self._chain, q, zero, zero, self._loads())[4]
+        return fast.inverse_dynamics(self._kernel, q, zero, zero)[4]
 
     def _jacobian_external_term(self, q: Vector) -> Vector:
         """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
-        J = fast.tip_jacobian(self._chain, q)
-        R = fast.tip_pose(self._chain, q)[..., :3, :3] if self._wrench.frame == "tip" else None
+        J = fast.tip_jacobian(self._kernel, q)
+        R = fast.tip_pose(self._kernel, q)[..., :3, :3] if self._wrench.frame == "tip" else None
         w = self._wrench.on_base(R)
         return np.einsum("...ij,...i->...j", J, w)
 
     # ------------------------------------------------------------------ internals
-    def _loads(self) -> Vector:
-        """fast.feedforward_loads for the current chain, friction and wrench: built once for each combination of them (every
-        setter replaces one of the three objects, so identity tells whether the cached vector still describes them)."""
-        c = self._loads_cache
-        if c is None or c[0] is not self._chain or c[1] is not self._friction or c[2] is not self._wrench:
-            loads = fast.feedforward_loads(self._chain, self._friction.table(self.dof), self._wrench.vector())
-            c = self._loads_cache = (self._chain, self._friction, self._wrench, loads)
-        return c[3]
+    def _fast(self, function: Callable[..., Matrix], q: ArrayLike) -> Matrix:
+        """function(kernel, q) for a configuration or a batch, q converted and checked only if it needs to be."""
+        if not _ready1(q):
+            (q,) = self._states(q, finite=False)
+        try:
+            return function(self._kernel, q)
+        except StateError:
+            self._states(q)  # names the problem
+            raise
 
     def _build_chain(self) -> Chain:
         bodies = list(self._bodies)
         if self._payload is not None:
             bodies[-1] = bodies[-1] + self._payload.transformed(self._tip)
-        return Chain(
+        chain = Chain(
             kinds=np.array([j.kind for j in self._joints], dtype=np.int64),
             axes=np.array([j.axis for j in self._joints], dtype=float),
             before=np.array([j.before for j in self._joints], dtype=float),
@@ -418,11 +296,12 @@ class RobotModel:
             gravity=self._gravity.copy(),
             tip=self._tip.copy(),
         )
+        for a in vars(chain).values():
+            a.flags.writeable = False  # the kernel tables are built from these: changing them would not reach them
+        return chain
 
     def _states(self, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[np.float64]]:
-        """Check that q, q̇, q̈ share a shape (n,) or (N, n) (and, if `finite`, hold no NaN/Inf); C-contiguous floats."""
-        if not finite and _ready(arrays, self.dof):
-            return list(arrays)  # type: ignore[arg-type]
+        """q, q̇, q̈ as C-contiguous float64, checked: one shape (n,) or (N, n) and, if `finite`, no NaN or Inf."""
         out = []
         for name, a in zip(("q", "qd", "qdd"), arrays):
             try:
@@ -439,60 +318,33 @@ class RobotModel:
         return out
 
 
-def _ready(arrays: tuple[ArrayLike, ...], dof: int) -> bool:
-    """True when every array is already a C-contiguous float64 ndarray of one shape (n,) or (N, n): nothing to do."""
-    first = arrays[0]
-    if type(first) is not np.ndarray or first.ndim not in (1, 2) or first.shape[-1] != dof:
-        return False
-    return all(
-        type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == first.shape
-        for a in arrays
+_F64 = np.dtype(np.float64)
+
+
+def _ready1(q: object) -> bool:
+    """True when q can go to the kernels as it is: a C-contiguous float64 ndarray of 1 or 2 dimensions.
+
+    The kernels check the shape against the chain; what numba would otherwise compile a new version for is
+    checked here (the dtype test is by identity: an equal dtype that is another object only takes the slow path).
+    """
+    return type(q) is np.ndarray and q.dtype is _F64 and (q.ndim == 1 or q.ndim == 2) and q.flags.c_contiguous
+
+
+def _ready3(q: object, qd: object, qdd: object) -> bool:
+    """`_ready1` for all three, and one shape for all three."""
+    return (
+        type(q) is np.ndarray
+        and type(qd) is np.ndarray
+        and type(qdd) is np.ndarray
+        and q.dtype is _F64
+        and qd.dtype is _F64
+        and qdd.dtype is _F64
+        and (q.ndim == 1 or q.ndim == 2)
+        and q.shape == qd.shape == qdd.shape
+        and q.flags.c_contiguous
+        and qd.flags.c_contiguous
+        and qdd.flags.c_contiguous
     )
-
-
-def _scalar(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(x):
-        raise ModelError(f"{name} must be finite, got {x}")
-    return x
-
-
-def _vector(value: ArrayLike, size: int, name: str) -> Vector:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be a list of {size} numbers, got {value!r}") from None
-    if v.shape != (size,):
-        raise ModelError(f"{name} must be a list of {size} numbers, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ModelError(f"{name} must be finite, got {v.tolist()}")
-    return v
-
-
-def _per_joint(value: ArrayLike, n: int, name: str) -> Vector:
-    """A scalar for every joint, or one value per joint."""
-    if np.ndim(value) == 0:
-        return np.full(n, _scalar(value, name))
-    return _vector(value, n, name)
-
-
-def inertia_tensor(value: ArrayLike, name: str) -> Matrix:
-    """A 3x3 tensor, or URDF's six (ixx, ixy, ixz, iyy, iyz, izz) — the tensor's own elements, signs as written."""
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be six numbers (ixx, ixy, ixz, iyy, iyz, izz) or a 3x3 matrix, got {value!r}") from None
-    if v.shape == (6,):
-        ixx, ixy, ixz, iyy, iyz, izz = v
-        v = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    if v.shape != (3, 3):
-        raise ModelError(f"{name} must be six numbers (ixx, ixy, ixz, iyy, iyz, izz) or a 3x3 matrix, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ModelError(f"{name} must be finite")
-    return v
 
 
 __all__ = [
@@ -505,5 +357,6 @@ __all__ = [
     "RobotModel",
     "Terms",
     "Wrench",
+    "inertia_tensor",
     "inverse_transform",
 ]

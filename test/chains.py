@@ -30,7 +30,7 @@ def random_joint(rng: np.random.Generator, name: str, prismatic_share: float = 0
     axis /= np.linalg.norm(axis)
     before = transform(random_rotation(rng), rng.uniform(-0.3, 0.3, 3))
     after = transform(random_rotation(rng), rng.uniform(-0.1, 0.1, 3))
-    return Joint(name, kind, axis, before, after, effort_limit=float(rng.uniform(10, 100)))
+    return Joint.of(name, kind, axis, before, after, effort_limit=float(rng.uniform(10, 100)))
 
 
 def random_model(rng: np.random.Generator, dof: int, prismatic_share: float = 0.3) -> RobotModel:

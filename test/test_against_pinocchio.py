@@ -150,8 +150,7 @@ def test_panda_matches_pinocchio(panda, panda_reference, method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_panda_with_tilted_gravity_matches_pinocchio(panda_path, panda_reference, method):
-    model = urdf.load_urdf_file(panda_path, tip_link="panda_hand")
-    model.set_gravity([1.5, -2.0, -9.0])  # a wall- or ceiling-mounted base
+    model = urdf.load_urdf_file(panda_path, tip_link="panda_hand").with_gravity([1.5, -2.0, -9.0])  # a wall mount
     compare(model, panda_reference, method, seed=1)
 
 
@@ -229,7 +228,7 @@ def test_random_revolute_prismatic_chain_matches_pinocchio(seed, method):
     text = random_chain_urdf(np.random.default_rng(seed))
     ours = urdf.load_urdf_string(text, tip_link="tool")
     assert ours.dof == 8 and {j.kind_name for j in ours.joints} == {"revolute", "prismatic"}
-    ours.set_gravity(np.random.default_rng(100 + seed).normal(size=3) * 5.0)
+    ours = ours.with_gravity(np.random.default_rng(100 + seed).normal(size=3) * 5.0)
     compare(ours, pin.buildModelFromXML(text), method, seed=seed)
 
 
@@ -255,15 +254,15 @@ def with_payload_link(text: str, tip: str) -> str:
     return head + payload + "</robot>" + tail
 
 
-def set_equivalent_payload(model) -> None:
-    """model.set_payload with the payload link's inertial re-expressed in the tip frame, by hand."""
+def with_equivalent_payload(model):
+    """model.with_payload with the payload link's inertial re-expressed in the tip frame, by hand."""
     from robot_dynamics.spatial import rpy_matrix
 
     R_mount, R_inertial = rpy_matrix(MOUNT_RPY), rpy_matrix(PAYLOAD_RPY)
     ixx, ixy, ixz, iyy, iyz, izz = PAYLOAD_SIX
     I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     R = R_mount @ R_inertial
-    model.set_payload(PAYLOAD_MASS, R_mount @ PAYLOAD_COM + MOUNT_XYZ, R @ I @ R.T)
+    return model.with_payload(PAYLOAD_MASS, R_mount @ PAYLOAD_COM + MOUNT_XYZ, R @ I @ R.T)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -271,21 +270,21 @@ def test_panda_payload_equals_the_payload_merged_into_the_urdf(panda_path, metho
     text = panda_path.read_text()
     merged_text = with_payload_link(text, "panda_hand")
     merged = urdf.load_urdf_string(merged_text, tip_link="panda_hand")
-    carrying = urdf.load_urdf_string(text, tip_link="panda_hand")
-    set_equivalent_payload(carrying)
+    bare = urdf.load_urdf_string(text, tip_link="panda_hand")
+    carrying = with_equivalent_payload(bare)
     q, qd, qdd = states(carrying, np.random.default_rng(5))
     a, b = carrying.inverse_dynamics(q, qd, qdd, method=method), merged.inverse_dynamics(q, qd, qdd, method=method)
     for name in ("inertia", "coriolis", "gravity"):
         assert_close(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)), 1e-12, f"payload {name}")
     assert_close(np.asarray(carrying.mass_matrix(q, method=method)), np.asarray(merged.mass_matrix(q, method=method)), 1e-12, "payload D")
     compare(carrying, reference_model(pin.buildModelFromXML(merged_text), carrying.locked_joints), method, seed=6)
-    carrying.clear_payload()
-    compare(carrying, reference_model(pin.buildModelFromXML(text), carrying.locked_joints), method, seed=7)
+    assert bare.payload is None  # with_payload left it as it was
+    compare(bare, reference_model(pin.buildModelFromXML(text), bare.locked_joints), method, seed=7)
+    compare(carrying.with_payload(0.0), reference_model(pin.buildModelFromXML(text), bare.locked_joints), method, seed=7)
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_random_chain_payload_equals_the_payload_merged_into_the_urdf(method):
     text = random_chain_urdf(np.random.default_rng(11))
-    carrying = urdf.load_urdf_string(text, tip_link="tool")
-    set_equivalent_payload(carrying)
+    carrying = with_equivalent_payload(urdf.load_urdf_string(text, tip_link="tool"))
     compare(carrying, pin.buildModelFromXML(with_payload_link(text, "tool")), method, seed=8)

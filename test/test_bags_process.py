@@ -209,7 +209,7 @@ def _reference_pipeline(model_path: str, tip: str | None, joints: list[str], run
 
     model = load_model(model_path, tip_link=tip) if tip else load_model(model_path)
     config = RuntimeConfig.from_values(runtime)
-    apply_to_model(model, config)
+    model = apply_to_model(model, config)
     return FeedforwardPipeline(model, joints, config.settings())
 
 

@@ -1,5 +1,7 @@
 """The compiled O(n) kernels (dynamics/fast.py) against the lecture's explicit O(n⁴) form, on random chains.
 
+The kernels are reached as users reach them: RobotModel's methods, or dynamics.fast with `model.kernel`.
+
 Agreement is required to 1e-10 relative to max(1, max |reference|). Chains mix revolute and prismatic joints with
 random unit axes, rotated `before`/`after` frames and physically valid, rotated bodies; gravity points anywhere.
 """
@@ -9,9 +11,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import numba
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -43,7 +45,7 @@ def joint(rng: np.random.Generator, name: str, kind: int) -> Joint:
     axis /= np.linalg.norm(axis)
     before = transform(rotation(rng), rng.uniform(-0.4, 0.4, 3))
     after = transform(rotation(rng), rng.uniform(-0.2, 0.2, 3))
-    return Joint(name, kind, axis, before, after)
+    return Joint.of(name, kind, axis, before, after)
 
 
 def chain_model(seed: int, dof: int, kinds: str = "mixed") -> RobotModel:
@@ -60,6 +62,12 @@ def state(seed: int, dof: int, batch: int | None = None) -> tuple[np.ndarray, np
     rng = np.random.default_rng(10_000 + seed)
     shape = (dof,) if batch is None else (batch, dof)
     return rng.uniform(-3, 3, shape), rng.uniform(-3, 3, shape), rng.uniform(-6, 6, shape)
+
+
+def lagrange(model: RobotModel, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D q̈, h, C) from the public call, the production kernel."""
+    t = model.inverse_dynamics(q, qd, qdd)
+    return t.inertia, t.coriolis, t.gravity
 
 
 def assert_close(actual: np.ndarray, reference: np.ndarray, rtol: float = RTOL, what: str = "") -> None:
@@ -82,7 +90,7 @@ def test_terms_match_explicit(seed, dof, kinds):
     for s in range(3):
         q, qd, qdd = state(100 * seed + s, dof)
         reference = explicit.lagrange_terms(model.chain, q, qd, qdd)
-        ours = fast.lagrange_terms(model.chain, q, qd, qdd)
+        ours = lagrange(model, q, qd, qdd)
         for name, a, b in zip(("inertia", "coriolis", "gravity"), ours, reference):
             assert a.shape == (dof,) and a.dtype == np.float64
             assert_close(a, b, what=f"{name}, {dof} joints ({kinds})")
@@ -92,21 +100,21 @@ def test_terms_match_explicit(seed, dof, kinds):
 def test_mass_matrix_matches_explicit(seed, dof, kinds):
     model = chain_model(seed, dof, kinds)
     q, _, _ = state(seed, dof)
-    assert_close(fast.mass_matrix(model.chain, q), explicit.mass_matrix(model.chain, q), what="D(q)")
+    assert_close(model.mass_matrix(q), explicit.mass_matrix(model.chain, q), what="D(q)")
 
 
 @pytest.mark.parametrize("seed, dof, kinds", CASES)
 def test_tip_jacobian_matches_explicit(seed, dof, kinds):
     model = chain_model(seed, dof, kinds)
     q, _, _ = state(seed, dof)
-    assert_close(fast.tip_jacobian(model.chain, q), explicit.tip_jacobian(model.chain, q), what="tip Jacobian")
+    assert_close(model.tip_jacobian(q), explicit.tip_jacobian(model.chain, q), what="tip Jacobian")
 
 
 @pytest.mark.parametrize("seed, dof, kinds", CASES)
 def test_tip_pose_matches_explicit(seed, dof, kinds):
     model = chain_model(seed, dof, kinds)
     q, _, _ = state(seed, dof)
-    assert_close(fast.tip_pose(model.chain, q), explicit.link_poses(model.chain, q)[-1] @ model.chain.tip, what="tip")
+    assert_close(model.tip_pose(q), explicit.link_poses(model.chain, q)[-1] @ model.chain.tip, what="tip")
 
 
 @settings(max_examples=40, deadline=None)
@@ -114,9 +122,9 @@ def test_tip_pose_matches_explicit(seed, dof, kinds):
 def test_terms_match_explicit_on_arbitrary_chains(seed, dof):
     model = chain_model(seed, dof)
     q, qd, qdd = state(seed, dof)
-    for a, b in zip(fast.lagrange_terms(model.chain, q, qd, qdd), explicit.lagrange_terms(model.chain, q, qd, qdd)):
+    for a, b in zip(lagrange(model, q, qd, qdd), explicit.lagrange_terms(model.chain, q, qd, qdd)):
         assert_close(a, b)
-    assert_close(fast.mass_matrix(model.chain, q), explicit.mass_matrix(model.chain, q))
+    assert_close(model.mass_matrix(q), explicit.mass_matrix(model.chain, q))
 
 
 def test_public_model_call_uses_the_fast_kernel_and_agrees():
@@ -129,23 +137,34 @@ def test_public_model_call_uses_the_fast_kernel_and_agrees():
     assert_close(model.mass_matrix(q), model.mass_matrix(q, method="explicit"))
 
 
-def test_sum_is_the_three_terms_added():
-    model = chain_model(9, 5)
-    q, qd, qdd = state(9, 5)
-    a, b, c, total = fast.lagrange_terms_and_sum(model.chain, q, qd, qdd)
-    np.testing.assert_array_equal(np.stack([a, b, c]), np.stack(fast.lagrange_terms(model.chain, q, qd, qdd)))
-    np.testing.assert_array_equal(total, a + b + c)
-    Q, Qd, Qdd = state(9, 5, batch=70)
-    a, b, c, total = fast.lagrange_terms_and_sum(model.chain, Q, Qd, Qdd)
-    np.testing.assert_array_equal(total, a + b + c)
+def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
+    """fast.inverse_dynamics's rows are the model's Terms, τ added in Terms' order; `out` is filled, not replaced."""
+    model = chain_model(9, 5).with_friction(0.2, 0.1).with_wrench([1.0, 0.0, -2.0], [0.0, 0.3, 0.0])
+    for batch in (None, 70):
+        q, qd, qdd = state(9, 5, batch=batch)
+        block = fast.inverse_dynamics(model.kernel, q, qd, qdd)
+        terms = model.inverse_dynamics(q, qd, qdd)
+        for row, name in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "total")):
+            np.testing.assert_array_equal(block[row], getattr(terms, name))
+        np.testing.assert_array_equal(block[5], block[0] + block[1] + block[2] + block[3] + block[4])
+        out = np.full_like(block, np.nan)
+        assert fast.inverse_dynamics(model.kernel, q, qd, qdd, out=out) is out
+        np.testing.assert_array_equal(out, block)
+    q = state(9, 5)[0]
+    D = np.empty((5, 5))
+    assert fast.mass_matrix(model.kernel, q, out=D) is D and np.array_equal(D, model.mass_matrix(q))
+    with pytest.raises(StateError, match="out must be a writeable C-contiguous float64 array"):
+        fast.mass_matrix(model.kernel, q, out=np.empty((5, 5), dtype=np.float32))
+    with pytest.raises(StateError, match="output block does not fit"):
+        fast.inverse_dynamics(model.kernel, q, q, q, out=np.empty((6, 4)))
 
 
 @pytest.mark.parametrize("frame", ["tip", "base"])
 def test_feedforward_kernel_adds_friction_and_the_wrench_as_the_reference_does(frame):
     """One compiled pass for all five terms: τ_f and Jᵀw as numpy and the Jacobian give them (method='explicit')."""
-    model = chain_model(12, 6)
-    model.set_friction(viscous=[0.3, 0.0, 0.1, 0.5, 0.0, 0.2], coulomb=[0.0, 0.0, 1.5, 0.4, 0.0, 0.7], smoothing=0.05)
-    model.set_wrench([2.0, -1.0, 4.0], [0.3, 0.0, -0.6], frame=frame)
+    viscous, coulomb = [0.3, 0.0, 0.1, 0.5, 0.0, 0.2], [0.0, 0.0, 1.5, 0.4, 0.0, 0.7]
+    model = chain_model(12, 6).with_friction(viscous=viscous, coulomb=coulomb, smoothing=0.05)
+    model = model.with_wrench([2.0, -1.0, 4.0], [0.3, 0.0, -0.6], frame=frame)
     q, qd, qdd = state(12, 6)
     qd[2] = 0.01  # inside the tanh's smoothing band
     fast_terms = model.inverse_dynamics(q, qd, qdd)
@@ -161,9 +180,8 @@ def test_feedforward_kernel_adds_friction_and_the_wrench_as_the_reference_does(f
 
 def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
     """The bag tools rely on it: a batch through the thread pool gives each row exactly the node's numbers."""
-    model = chain_model(13, 7)
-    model.set_friction(0.2, 0.6, smoothing=0.02)
-    model.set_wrench([1.0, 2.0, -3.0], [0.1, -0.2, 0.3], frame="tip")
+    model = chain_model(13, 7).with_friction(0.2, 0.6, smoothing=0.02)
+    model = model.with_wrench([1.0, 2.0, -3.0], [0.1, -0.2, 0.3], frame="tip")
     Q, Qd, Qdd = state(13, 7, batch=300)  # above the parallel threshold
     batch = model.inverse_dynamics(Q, Qd, Qdd)
     for i in (0, 1, 150, 299):
@@ -173,15 +191,17 @@ def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
     np.testing.assert_array_equal(model.external_term(Q)[150], batch.external[150])
 
 
-def test_feedforward_kernel_refuses_loads_of_the_wrong_shape():
+def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
     model = chain_model(14, 3)
-    q, qd, qdd = state(14, 3)
     with pytest.raises(ModelError, match=r"friction must be \(3, 3\) and the wrench \(7,\), got \(2, 3\)"):
-        fast.feedforward_loads(model.chain, np.zeros((2, 3)), np.zeros(7))
+        fast.Kernel.of(model.chain, np.zeros((2, 3)), np.zeros(7))
     with pytest.raises(ModelError, match=r"got \(3, 3\) and \(6,\)"):
-        fast.feedforward_loads(model.chain, np.zeros((3, 3)), np.zeros(6))
-    with pytest.raises(StateError, match=r"loads vector must have 19 \+ 3n values"):
-        fast.feedforward_terms(model.chain, q, qd, qdd, np.zeros(19 + 3 * 2))
+        fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(6))
+    k = model.kernel
+    with pytest.raises(ModelError, match=r"Kernel.loads must be a C-contiguous float64 array of shape \(31,\)"):
+        fast.Kernel(k.links, k.loads[:-3].copy(), k.work, k.chunk_work, k.dof)
+    with pytest.raises(ModelError, match=r"Kernel.work must be"):
+        fast.Kernel(k.links, k.loads, np.zeros((2, k.work.shape[1])), k.chunk_work, k.dof)
 
 
 # ====================================================================== batches
@@ -189,12 +209,12 @@ def test_feedforward_kernel_refuses_loads_of_the_wrong_shape():
 def test_batch_matches_explicit_row_by_row(dof):
     model = chain_model(20 + dof, dof)
     Q, Qd, Qdd = state(dof, dof, batch=4)
-    ours = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    ours = lagrange(model, Q, Qd, Qdd)
     reference = explicit.lagrange_terms(model.chain, Q, Qd, Qdd)
     for a, b in zip(ours, reference):
         assert a.shape == (4, dof)
         assert_close(a, b)
-    assert_close(fast.mass_matrix(model.chain, Q), explicit.mass_matrix(model.chain, Q))
+    assert_close(model.mass_matrix(Q), explicit.mass_matrix(model.chain, Q))
 
 
 @pytest.mark.parametrize("batch", [1, 5, 64, 257])  # below and above the size where the thread pool takes over
@@ -202,29 +222,29 @@ def test_batch_matches_explicit_row_by_row(dof):
 def test_batch_equals_single_samples(dof, batch):
     model = chain_model(30 + dof, dof)
     Q, Qd, Qdd = state(batch, dof, batch=batch)
-    inertia, coriolis, gravity = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
-    D = fast.mass_matrix(model.chain, Q)
-    J = fast.tip_jacobian(model.chain, Q)
-    T = fast.tip_pose(model.chain, Q)
+    inertia, coriolis, gravity = lagrange(model, Q, Qd, Qdd)
+    D = model.mass_matrix(Q)
+    J = model.tip_jacobian(Q)
+    T = model.tip_pose(Q)
     assert inertia.shape == coriolis.shape == gravity.shape == (batch, dof)
     assert D.shape == (batch, dof, dof) and J.shape == (batch, 6, dof)
     for s in range(batch):
-        row = fast.lagrange_terms(model.chain, Q[s], Qd[s], Qdd[s])
+        row = lagrange(model, Q[s], Qd[s], Qdd[s])
         for a, b in zip((inertia[s], coriolis[s], gravity[s]), row):
             assert_close(a, b, rtol=1e-14)
-        assert_close(D[s], fast.mass_matrix(model.chain, Q[s]), rtol=1e-14)
-        assert_close(J[s], fast.tip_jacobian(model.chain, Q[s]), rtol=1e-14)
-        assert_close(T[s], fast.tip_pose(model.chain, Q[s]), rtol=1e-14)
+        assert_close(D[s], model.mass_matrix(Q[s]), rtol=1e-14)
+        assert_close(J[s], model.tip_jacobian(Q[s]), rtol=1e-14)
+        assert_close(T[s], model.tip_pose(Q[s]), rtol=1e-14)
 
 
 def test_parallel_batch_equals_serial_batch():
     model = chain_model(40, 9)
     Q, Qd, Qdd = state(40, 9, batch=500)
-    parallel = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+    parallel = lagrange(model, Q, Qd, Qdd)
     threads = numba.get_num_threads()
-    numba.set_num_threads(1)  # lagrange_terms then runs its one-thread kernel
+    numba.set_num_threads(1)  # the batch then runs the one-thread kernel
     try:
-        serial = fast.lagrange_terms(model.chain, Q, Qd, Qdd)
+        serial = lagrange(model, Q, Qd, Qdd)
     finally:
         numba.set_num_threads(threads)
     for a, b in zip(parallel, serial):
@@ -234,9 +254,9 @@ def test_parallel_batch_equals_serial_batch():
 def test_empty_batch():
     model = chain_model(41, 3)
     Q = np.zeros((0, 3))
-    for term in fast.lagrange_terms(model.chain, Q, Q, Q):
+    for term in lagrange(model, Q, Q, Q):
         assert term.shape == (0, 3)
-    assert fast.mass_matrix(model.chain, Q).shape == (0, 3, 3)
+    assert model.mass_matrix(Q).shape == (0, 3, 3)
 
 
 # ====================================================================== the physics, independently of explicit.py
@@ -250,7 +270,7 @@ def test_pendulum_and_prismatic_lift_by_hand():
         gravity=(0.0, -g, 0.0),
     )
     q, qd, qdd = np.array([0.3]), np.array([1.7]), np.array([-2.0])
-    inertia, coriolis, gravity = fast.lagrange_terms(pendulum.chain, q, qd, qdd)
+    inertia, coriolis, gravity = lagrange(pendulum, q, qd, qdd)
     assert_close(gravity, [m * g * l * np.cos(0.3)], rtol=1e-14)
     assert_close(inertia, [(izz + m * l * l) * -2.0], rtol=1e-14)
     assert_close(coriolis, [0.0], rtol=1e-14)
@@ -260,7 +280,7 @@ def test_pendulum_and_prismatic_lift_by_hand():
         [RigidBody(m, np.array([0.1, -0.2, 0.05]), np.diag([0.02, 0.03, 0.04]))],
         gravity=(0.0, 0.0, -g),
     )
-    inertia, coriolis, gravity = fast.lagrange_terms(slider.chain, q, qd, qdd)
+    inertia, coriolis, gravity = lagrange(slider, q, qd, qdd)
     assert_close(gravity, [m * g], rtol=1e-14)
     assert_close(inertia, [m * -2.0], rtol=1e-14)
     assert_close(coriolis, [0.0], rtol=1e-14)
@@ -270,37 +290,37 @@ def test_pendulum_and_prismatic_lift_by_hand():
 def test_mass_matrix_is_symmetric_positive_definite_and_gives_the_inertia_term(dof):
     model = chain_model(50 + dof, dof)
     q, qd, qdd = state(50, dof)
-    D = fast.mass_matrix(model.chain, q)
+    D = model.mass_matrix(q)
     np.testing.assert_array_equal(D, D.T)
     assert np.linalg.eigvalsh(D)[0] > 0.0
-    inertia, _, _ = fast.lagrange_terms(model.chain, q, qd, qdd)
+    inertia, _, _ = lagrange(model, q, qd, qdd)
     assert_close(inertia, D @ qdd, rtol=1e-12)
 
 
-# ====================================================================== the per-chain cache
-def test_cache_follows_gravity_and_payload_changes():
+# ====================================================================== tables per model
+def test_a_reconfigured_model_has_its_own_tables_and_the_old_one_keeps_its_own():
     model = chain_model(60, 5)
     q, qd, qdd = state(60, 5)
-    before = fast.lagrange_terms(model.chain, q, qd, qdd)
-    model.set_gravity((1.0, 2.0, -3.0))
-    model.set_payload(1.5, (0.05, 0.0, 0.1), (0.01, 0.0, 0.0, 0.02, 0.0, 0.03))
-    after = fast.lagrange_terms(model.chain, q, qd, qdd)
-    reference = explicit.lagrange_terms(model.chain, q, qd, qdd)
-    for a, b, old in zip(after, reference, before):
+    before = lagrange(model, q, qd, qdd)
+    moved = model.with_gravity((1.0, 2.0, -3.0)).with_payload(1.5, (0.05, 0.0, 0.1), (0.01, 0.0, 0.0, 0.02, 0.0, 0.03))
+    after = lagrange(moved, q, qd, qdd)
+    reference = explicit.lagrange_terms(moved.chain, q, qd, qdd)
+    for a, b, old, again in zip(after, reference, before, lagrange(model, q, qd, qdd)):
         assert_close(a, b)
         assert not np.allclose(a, old)  # the change is visible: nothing stale was reused
-    assert fast.derived(model.chain) is fast.derived(model.chain)
+        np.testing.assert_array_equal(again, old)  # and the original still computes its own numbers
+    assert moved.kernel.work is not model.kernel.work  # scratch is never shared between models
 
 
 def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds():
     model = chain_model(70, 4)
     q = np.zeros(4)
     bad = [
-        (fast.lagrange_terms, (np.zeros(3), np.zeros(3), np.zeros(3))),
-        (fast.lagrange_terms, (q, np.zeros(5), q)),
-        (fast.lagrange_terms, (np.zeros((2, 4)), np.zeros((3, 4)), np.zeros((2, 4)))),
-        (fast.lagrange_terms, (q, np.array([0.0, np.nan, 0.0, 0.0]), q)),
-        (fast.lagrange_terms_and_sum, (np.full((70, 4), np.inf), np.zeros((70, 4)), np.zeros((70, 4)))),
+        (fast.inverse_dynamics, (np.zeros(3), np.zeros(3), np.zeros(3))),
+        (fast.inverse_dynamics, (q, np.zeros(5), q)),
+        (fast.inverse_dynamics, (np.zeros((2, 4)), np.zeros((3, 4)), np.zeros((2, 4)))),
+        (fast.inverse_dynamics, (q, np.array([0.0, np.nan, 0.0, 0.0]), q)),
+        (fast.inverse_dynamics, (np.full((70, 4), np.inf), np.zeros((70, 4)), np.zeros((70, 4)))),
         (fast.mass_matrix, (np.zeros(5),)),
         (fast.mass_matrix, (np.array([[0.0, 0.0, np.nan, 0.0]]),)),
         (fast.tip_jacobian, (np.zeros((2, 3)),)),
@@ -309,25 +329,25 @@ def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds
     ]
     for function, args in bad:
         with pytest.raises(StateError):
-            function(model.chain, *args)
+            function(model.kernel, *args)
 
 
 def test_a_non_unit_axis_is_refused():
-    """Joint normalises its axis; a Chain built by hand with a non-unit one is refused by the kernel, not misread."""
+    """Joint.of normalises an axis; a Chain built by hand with a non-unit one is refused by the kernel's tables."""
     model = RobotModel(
-        [Joint("j", REVOLUTE, np.array([0.0, 0.0, 2.0]), np.eye(4), np.eye(4))],
+        [Joint.of("j", REVOLUTE, np.array([0.0, 0.0, 2.0]), np.eye(4), np.eye(4))],
         [RigidBody(1.0, np.zeros(3), np.eye(3) * 0.01)],
     )
     assert model.chain.axes[0] == pytest.approx([0.0, 0.0, 1.0])
     chain = dataclasses.replace(model.chain, axes=np.array([[0.0, 0.0, 2.0]]))
     with pytest.raises(ModelError, match="unit"):
-        fast.lagrange_terms(chain, np.zeros(1), np.zeros(1), np.zeros(1))
+        fast.Kernel.of(chain)
 
 
 def test_import_compiles_nothing_and_needs_no_pinocchio():
     code = (
-        "import sys, robot_dynamics.dynamics.fast as f; "
-        "assert not f._terms_single.signatures and not f._terms_batch_parallel.signatures; "
+        "import sys, robot_dynamics.dynamics.fast, robot_dynamics.dynamics.kernels as k; "
+        "assert not k.inverse_dynamics.signatures and not k.inverse_dynamics_parallel.signatures; "
         "assert 'pinocchio' not in sys.modules; print('ok')"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

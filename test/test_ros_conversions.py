@@ -224,7 +224,7 @@ def test_pipeline_clamps_to_urdf_effort_limits_and_reports_which(panda):
 
 # ---------------------------------------------------------------------------------------------- output messages
 def test_build_outputs_messages(arm):
-    arm.set_friction(viscous=0.5)
+    arm = arm.with_friction(viscous=0.5)
     p = FeedforwardPipeline(arm)
     ev = p.evaluate(state_msg(["joint2", "joint1"], [-0.7, 0.3], [-0.4, 1.1], [2.0, 0.5], stamp_ns=42 * NS + 17))
     out = build_outputs(ev, p.joint_names, p.mass_matrix(ev))
@@ -359,18 +359,16 @@ def test_runtime_config_checks_shapes_and_choices():
             base.with_changes(changes)
 
 
-def test_apply_to_model_matches_the_models_own_setters(arm):
+def test_apply_to_model_matches_the_models_own_with_methods(arm):
     config = RuntimeConfig().with_changes(
         {"payload.mass": 1.5, "payload.com": [0.05, 0.0, 0.0], "friction.viscous": [0.1, 0.2], "friction.coulomb": [0.3],
          "wrench.force": [0.0, -5.0, 0.0], "wrench.frame": "base", "gravity": [0.0, -9.0, 0.0]}
     )
-    apply_to_model(arm, config)
-    ref = load_model(default_model_path())
-    ref.set_payload(1.5, [0.05, 0, 0])
-    ref.set_friction([0.1, 0.2], 0.3)
-    ref.set_wrench([0, -5.0, 0], [0, 0, 0], "base")
-    ref.set_gravity([0, -9.0, 0])
-    a = arm.inverse_dynamics([0.3, -0.7], [1.1, -0.4], [0.5, 2.0])
+    configured = apply_to_model(arm, config)
+    ref = load_model(default_model_path()).with_payload(1.5, [0.05, 0, 0]).with_friction([0.1, 0.2], 0.3)
+    ref = ref.with_wrench([0, -5.0, 0], [0, 0, 0], "base").with_gravity([0, -9.0, 0])
+    assert not arm.friction.active and arm.payload is None  # the model given is left as it was
+    a = configured.inverse_dynamics([0.3, -0.7], [1.1, -0.4], [0.5, 2.0])
     b = ref.inverse_dynamics([0.3, -0.7], [1.1, -0.4], [0.5, 2.0])
     assert np.allclose(a.total, b.total, atol=1e-12) and np.any(a.friction) and np.any(a.external)
     with pytest.raises(ModelError, match="friction.viscous must have 1 value or 2"):
@@ -439,9 +437,9 @@ def test_statistics_status_counts_by_reason_and_clamps():
 def test_the_pipelines_terms_are_the_cores_bit_for_bit(arm, panda):
     """The node (and the bag tools) compute through conversions.model_terms: the core's numbers, not a copy of them."""
     rng = np.random.default_rng(7)
-    for model in (arm, panda):
-        for configure in (lambda m: None, lambda m: (m.set_friction(0.3, 0.2), m.set_wrench([1.0, -2.0, 3.0], [0.1, 0.0, -0.2], "tip"))):
-            configure(model)
+    for base in (arm, panda):
+        for configure in (lambda m: m, lambda m: m.with_friction(0.3, 0.2).with_wrench([1.0, -2.0, 3.0], [0.1, 0.0, -0.2], "tip")):
+            model = configure(base)
             p = FeedforwardPipeline(model)
             for _ in range(20):
                 q, qd, qdd = (rng.uniform(-2, 2, model.dof) for _ in range(3))
@@ -458,8 +456,7 @@ def test_the_nodes_serialized_outputs_are_exactly_build_outputs_messages(panda):
 
     from robot_dynamics.ros.serialized import SerializedOutputs
 
-    panda.set_friction(0.2)
-    panda.set_wrench([0.0, 0.0, -5.0], [0.0, 0.0, 0.0], "base")
+    panda = panda.with_friction(0.2).with_wrench([0.0, 0.0, -5.0], [0.0, 0.0, 0.0], "base")
     p = FeedforwardPipeline(panda, joints=list(reversed(panda.joint_names)))
     serialized = SerializedOutputs(p.joint_names)
     rng = np.random.default_rng(11)

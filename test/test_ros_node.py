@@ -422,11 +422,10 @@ def test_payload_and_gravity_changes_take_effect_on_the_next_message(arm, restor
     names, q, qd, qdd = GOOD
     results = arm.set(**{"payload.mass": 1.5, "payload.com": [0.02, 0.0, 0.0], "payload.inertia": [1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-3]})
     assert all(r.successful for r in results), results
-    ref = load_model(default_model_path())
-    ref.set_payload(1.5, [0.02, 0, 0], [1e-3, 0, 0, 1e-3, 0, 1e-3])
+    ref = load_model(default_model_path()).with_payload(1.5, [0.02, 0, 0], [1e-3, 0, 0, 1e-3, 0, 1e-3])
     assert_outputs_equal_core(arm.send(arm.state(names, q, qd, qdd)), ref, arm.joints, q, qd, qdd)
     assert all(r.successful for r in arm.set(gravity=[0.0, 0.0, -9.81]))  # the arm is planar in x-y: no gravity torque
-    ref.set_gravity([0, 0, -9.81])
+    ref = ref.with_gravity([0, 0, -9.81])
     out = arm.send(arm.state(names, q, qd, qdd))
     assert_outputs_equal_core(out, ref, arm.joints, q, qd, qdd)
     assert np.allclose(out.terms["gravity"].effort, 0.0, atol=TOL)
@@ -438,9 +437,7 @@ def test_friction_and_external_topics_appear_when_configured(arm, restore):
     assert all(r.successful for r in results), results
     arm.wait_for_output("friction")
     arm.wait_for_output("external")
-    ref = load_model(default_model_path())
-    ref.set_friction([0.4, 0.2], 0.1)
-    ref.set_wrench([0, -10.0, 0], [0, 0, 0], "base")
+    ref = load_model(default_model_path()).with_friction([0.4, 0.2], 0.1).with_wrench([0, -10.0, 0], [0, 0, 0], "base")
     out = arm.send(arm.state(names, q, qd, qdd), terms=Wire.TERMS)
     assert_outputs_equal_core(out, ref, arm.joints, q, qd, qdd)
     assert np.any(out.terms["friction"].effort) and np.any(out.terms["external"].effort)

@@ -378,7 +378,7 @@ CORKE_PUMA = [
 def test_puma_file_reproduces_the_published_model_exactly():
     """The file's two repairs (link 1 and 3, see its header) change no D, h or C at any configuration."""
     model = load_model(PUMA)
-    bodies = [RigidBody(m, com, np.diag(I)) for m, com, I in CORKE_PUMA]  # not validated: two are unphysical
+    bodies = [RigidBody.of(m, com, np.diag(I)) for m, com, I in CORKE_PUMA]  # not validated: two are unphysical
     published = replace(
         model.chain,
         pseudo_inertia=np.array([b.pseudo_inertia() for b in bodies]),
@@ -482,8 +482,7 @@ def test_render_refuses_unknown_formats(lecture_form):
 
 
 def test_a_payload_on_a_loaded_model_enters_the_closed_form():
-    model = load_model(TWO_LINK)
-    model.set_payload(1.5, (0.02, 0.01, 0.0))
+    model = load_model(TWO_LINK).with_payload(1.5, (0.02, 0.01, 0.0))
     assert_agrees_with_core(model, python_torques(derive(model)), states=5)
 
 

@@ -344,7 +344,7 @@ class BatchEvaluator:
         self.clamped_messages += int(clamped.any(axis=1).sum())
         D = None
         if self.want_mass_matrix:
-            D = fast.mass_matrix(self.model.chain, np.ascontiguousarray(Q[rows])) if len(keep) else np.zeros((0, self.model.dof, self.model.dof))
+            D = fast.mass_matrix(self.model.kernel, np.ascontiguousarray(Q[rows])) if len(keep) else np.zeros((0, self.model.dof, self.model.dof))
             if cols is not None:
                 D = D[:, cols][:, :, cols]
         return BatchResult(

@@ -166,7 +166,7 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     runtime = RuntimeConfig.from_values({s.name: values[s.name] for s in RUNTIME_SPECS})
     model = load_configured_model(startup)
     try:
-        apply_to_model(model, runtime)
+        model = apply_to_model(model, runtime)
         pipeline = FeedforwardPipeline(model, startup.joints, runtime.settings())
     except ValueError as exc:  # a ModelError is a ValueError too: both name the parameter
         raise ModelError(f"parameter {exc}") from None

@@ -18,7 +18,6 @@ not dispatch in these wheels; the loop also publishes /diagnostics, so no timer 
 from __future__ import annotations
 
 import argparse
-import copy
 import gc
 import os
 import signal
@@ -113,7 +112,7 @@ class InverseDynamicsNode(Node):
     def _install_model(self, model: RobotModel) -> None:
         """Apply the runtime parameters, warm the kernel up, then create the outputs and subscribe the input."""
         try:
-            apply_to_model(model, self.runtime)
+            model = apply_to_model(model, self.runtime)
             pipeline = FeedforwardPipeline(model, self.config.joints, self.runtime.settings())
         except (ModelError, ValueError) as exc:
             raise parameter_error(exc) from None
@@ -230,9 +229,8 @@ class InverseDynamicsNode(Node):
         try:
             runtime = self.runtime.with_changes(changes)
             if self._pipeline is not None:
-                trial = copy.deepcopy(self._pipeline.model)
-                apply_to_model(trial, runtime)
-                _warm_up_model(trial)  # the new chain's derived arrays are built here, not on the next message
+                trial = apply_to_model(self._pipeline.model, runtime)  # a new model; the old one is untouched
+                _warm_up_model(trial)
                 self._pipeline.model = trial
                 self._pipeline.settings = runtime.settings()
                 self._ensure_term_publishers(trial)

@@ -335,22 +335,22 @@ def parameter_error(exc: Exception) -> ConfigError:
     return ConfigError(text if text.startswith(("parameter ", "parameters ")) else f"parameter {text}")
 
 
-def apply_to_model(model: RobotModel, config: RuntimeConfig) -> None:
-    """Gravity, payload, friction and wrench onto the model; ModelError (naming the parameter) if it does not fit."""
+def apply_to_model(model: RobotModel, config: RuntimeConfig) -> RobotModel:
+    """The model with the config's gravity, payload, friction and wrench; ModelError (naming the parameter) if not."""
     n = model.dof
     if config.gravity is not None:
-        model.set_gravity(config.gravity)
+        model = model.with_gravity(config.gravity)
     if config.payload_mass > 0.0:
-        model.set_payload(config.payload_mass, config.payload_com, config.payload_inertia)
+        model = model.with_payload(config.payload_mass, config.payload_com, config.payload_inertia)
     else:
-        model.clear_payload()
+        model = model.with_payload(0.0)  # no payload
     per_joint = {}
     for name, values in (("friction.viscous", config.friction_viscous), ("friction.coulomb", config.friction_coulomb)):
         if len(values) not in (1, n):
             raise ModelError(f"parameter {name} must have 1 value or {n} (one per joint, model order), got {len(values)}")
         per_joint[name] = values[0] if len(values) == 1 else list(values)
-    model.set_friction(per_joint["friction.viscous"], per_joint["friction.coulomb"], config.friction_smoothing)
-    model.set_wrench(config.wrench_force, config.wrench_torque, config.wrench_frame)  # type: ignore[arg-type]
+    model = model.with_friction(per_joint["friction.viscous"], per_joint["friction.coulomb"], config.friction_smoothing)
+    return model.with_wrench(config.wrench_force, config.wrench_torque, config.wrench_frame)  # type: ignore[arg-type]
 
 
 def _numbers(name: str, values: tuple[float, ...], shape: tuple[int, ...] | None, *, nonnegative: bool = False) -> None:

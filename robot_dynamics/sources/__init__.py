@@ -49,5 +49,5 @@ def load_model(
 
             model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link)
     if gravity is not None:
-        model.set_gravity(gravity)
+        model = model.with_gravity(gravity)
     return model

@@ -338,7 +338,7 @@ def build_model(description: DHDescription) -> RobotModel:
         mass = evaluate(row.link.mass, names, f"{where}.link.mass")
         com = [evaluate(c, names, f"{where}.link.com") for c in row.link.com]
         inertia = inertia_tensor(link_inertia(row.link, mass, names, f"{where}.link"), f"{where}.link.inertia")
-        bodies.append(RigidBody(mass, com, inertia))
+        bodies.append(RigidBody.of(mass, com, inertia))
     gravity = [evaluate(g, names, f"{src}: gravity") for g in description.gravity]
     return RobotModel(
         joints,

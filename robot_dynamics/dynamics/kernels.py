@@ -1,0 +1,510 @@
+"""The compiled passes (numba): one forward pass over the joints, and the kernels built on it.
+
+Every kernel reads the (n, 27) chain table `links` and the `loads` vector that tables.py builds, and writes into
+arrays its caller allocated, using a per-model scratch table `work` (one row per joint) instead of allocating.
+The forward pass fills `work` joint by joint from the base; the terms, the mass matrix, the tip Jacobian and the
+tip pose then read it (see fast.py's docstring for the sums). The kernels keep the GIL, so one model's scratch is
+never in use by two calls at once.
+
+All compiled code lives in this one file on purpose: numba's on-disk cache is keyed on the file of each
+function, so a helper or a column constant in another module could change without invalidating these kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from robot_dynamics.errors import StateError
+from robot_dynamics.spatial import REVOLUTE
+
+# Columns of the chain table `links`, one row per joint k (its axis turned onto z of its frame):
+KIND = 0  # REVOLUTE / PRISMATIC as a float
+FRAME = 1  # 12 columns: F_k = after'_{k−1} before'_k as a row-major 3x4 block, so B_k = M_{k−1} F_k (after'_0 = 1)
+SIGMA = 13  # 6 columns: Σ' = J'[:3, :3] as (xx yy zz xy xz yz), J' = after'_k J_k after'_kᵀ (link k in frame M_k)
+FIRST = 19  # 3 columns: J'[:3, 3] = m c in frame M_k
+MASS = 22  # J'[3, 3] = m
+GRAVITY_FIRST = 23  # 3 columns: after'_k (m_k r̄_k) from `mass` and `com`: C reads these, as explicit.py does
+GRAVITY_MASS = 26  # m_k from `mass`
+LINK_COLUMNS = 27
+
+# The loads vector, one array for everything that is not per joint geometry (each array a call unboxes costs time):
+# [gravity ḡ | the tip frame in M_n (3x4, row-major) | wrench f, m, in_tip | per joint: viscous, coulomb, smoothing],
+# in_tip = 1.0 when (f, m) are given in the tip frame, 0.0 in the base frame.
+LOAD_GRAVITY = 0
+LOAD_TIP = 3
+LOAD_WRENCH = 15
+LOAD_FRICTION = 22
+
+# Columns of the scratch table `work`, one row per joint k:
+WORK_OMEGA = 0  # 3: ω_k and
+WORK_V = 3  # 3: v_k of the twist Δ_k           (the forward pass, always)
+WORK_SIGMA = 6  # 6: Σ (xx yy zz xy xz yz),
+WORK_MC = 12  # 3: m c and
+WORK_M = 15  # m of P_k in the base frame     (the forward pass, with bodies)
+WORK_FIRST = 16  # 3: m_k T_k r̄_k and
+WORK_GRAVITY_MASS = 19  # m_k, for C                    (the forward pass, with bodies)
+WORK_INERTIA = 20  # 6: (n, f) of A_k P_k
+WORK_CORIOLIS = 26  # 6: (n, f) of V_k P_k          (the terms kernel)
+WORK_COLUMNS = 32
+
+# Rows of the inverse-dynamics output block: D q̈, h, C, τ_f, Jᵀw and their sum τ.
+ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_FRICTION, ROW_EXTERNAL, ROW_TOTAL = range(6)
+ROWS = 6
+
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # M_0 = T_0 = 1 as a 3x4 block
+
+
+# ====================================================================== small algebra in registers
+@njit(cache=True)
+def _cross(a, b):
+    """a × b."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def _dot(a, b):
+    """a · b."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def _axpy(s, a, b):
+    """s a + b."""
+    return (s * a[0] + b[0], s * a[1] + b[1], s * a[2] + b[2])
+
+
+@njit(cache=True)
+def _add(a, b):
+    """a + b."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True)
+def _sym_apply(S, x):
+    """S x for a symmetric S stored as (xx yy zz xy xz yz)."""
+    return (
+        S[0] * x[0] + S[3] * x[1] + S[4] * x[2],
+        S[3] * x[0] + S[1] * x[1] + S[5] * x[2],
+        S[4] * x[0] + S[5] * x[1] + S[2] * x[2],
+    )
+
+
+@njit(cache=True)
+def _store(work, k, col, a):
+    """work[k, col:col+3] = a."""
+    work[k, col] = a[0]
+    work[k, col + 1] = a[1]
+    work[k, col + 2] = a[2]
+
+
+@njit(cache=True)
+def _load(work, k, col):
+    """work[k, col:col+3] as a 3-tuple."""
+    return (work[k, col], work[k, col + 1], work[k, col + 2])
+
+
+@njit(cache=True)
+def _at(x, s, k):
+    """x[k] for one state (n,), x[s, k] for a batch (N, n): numba prunes the other branch at compile time."""
+    if x.ndim == 1:
+        return x[k]
+    return x[s, k]
+
+
+@njit(cache=True)
+def _get(out, row, s, k):
+    """out[row, k] of one state's (rows, n) block, out[row, s, k] of a batch's (rows, N, n)."""
+    if out.ndim == 2:
+        return out[row, k]
+    return out[row, s, k]
+
+
+@njit(cache=True)
+def _put(out, row, s, k, value):
+    """out[row, k] = value for one state's (rows, n) block, out[row, s, k] for a batch's (rows, N, n)."""
+    if out.ndim == 2:
+        out[row, k] = value
+    else:
+        out[row, s, k] = value
+
+
+# ====================================================================== poses and bodies
+@njit(cache=True, inline="always")
+def _row_times_frame(m0, m1, m2, m3, links, k):
+    """One row of M F_k: (m0 m1 m2 m3) times the fixed 3x4 transform F_k (with its implicit last row 0 0 0 1)."""
+    f = FRAME
+    return (
+        m0 * links[k, f + 0] + m1 * links[k, f + 4] + m2 * links[k, f + 8],
+        m0 * links[k, f + 1] + m1 * links[k, f + 5] + m2 * links[k, f + 9],
+        m0 * links[k, f + 2] + m1 * links[k, f + 6] + m2 * links[k, f + 10],
+        m0 * links[k, f + 3] + m1 * links[k, f + 7] + m2 * links[k, f + 11] + m3,
+    )
+
+
+@njit(cache=True, inline="always")
+def _compose(M, links, k):
+    """B_k = M_{k−1} F_k, 3x4 affine blocks as row-major 12-tuples."""
+    return (
+        _row_times_frame(M[0], M[1], M[2], M[3], links, k)
+        + _row_times_frame(M[4], M[5], M[6], M[7], links, k)
+        + _row_times_frame(M[8], M[9], M[10], M[11], links, k)
+    )
+
+
+@njit(cache=True, inline="always")
+def _joint_motion(B, prismatic, q):
+    """M = B exp(Q_z q): B turned by q about its z axis (revolute) or shifted by q along it (prismatic)."""
+    if prismatic:
+        return (
+            B[0], B[1], B[2], B[3] + q * B[2],
+            B[4], B[5], B[6], B[7] + q * B[6],
+            B[8], B[9], B[10], B[11] + q * B[10],
+        )  # fmt: skip
+    c, s = np.cos(q), np.sin(q)
+    return (
+        c * B[0] + s * B[1], c * B[1] - s * B[0], B[2], B[3],
+        c * B[4] + s * B[5], c * B[5] - s * B[4], B[6], B[7],
+        c * B[8] + s * B[9], c * B[9] - s * B[8], B[10], B[11],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _generator_twist(B, prismatic):
+    """Δ_k = B Q_z B⁻¹ as a twist (ω, v): revolute ω = z_B, v = p_B × ω; prismatic ω = 0, v = z_B."""
+    z = (B[2], B[6], B[10])
+    if prismatic:
+        return (0.0, 0.0, 0.0), z
+    return z, _cross((B[3], B[7], B[11]), z)
+
+
+@njit(cache=True, inline="always")
+def _pseudo_inertia(M, links, k):
+    """P_k = M J' Mᵀ = [[Σ, m c], [m cᵀ, m]]: Σ = R Σ' Rᵀ + h pᵀ + p hᵀ + m p pᵀ, m c = h + m p, h = R (m c)'."""
+    S = (
+        links[k, SIGMA], links[k, SIGMA + 1], links[k, SIGMA + 2],
+        links[k, SIGMA + 3], links[k, SIGMA + 4], links[k, SIGMA + 5],
+    )  # fmt: skip
+    h = (links[k, FIRST], links[k, FIRST + 1], links[k, FIRST + 2])
+    m = links[k, MASS]
+    r0, r1, r2 = (M[0], M[1], M[2]), (M[4], M[5], M[6]), (M[8], M[9], M[10])
+    p = (M[3], M[7], M[11])
+    u0, u1, u2 = _sym_apply(S, r0), _sym_apply(S, r1), _sym_apply(S, r2)  # Σ' Rᵀ, column by column
+    c = (_dot(r0, h), _dot(r1, h), _dot(r2, h))  # the docstring's h: the first moment about p, in base axes
+    mp = (m * p[0], m * p[1], m * p[2])
+    e = _axpy(0.5, mp, c)  # c pᵀ + p cᵀ + m p pᵀ = e pᵀ + p eᵀ, one product fewer
+    sigma = (
+        _dot(r0, u0) + 2.0 * e[0] * p[0],
+        _dot(r1, u1) + 2.0 * e[1] * p[1],
+        _dot(r2, u2) + 2.0 * e[2] * p[2],
+        _dot(r0, u1) + e[0] * p[1] + p[0] * e[1],
+        _dot(r0, u2) + e[0] * p[2] + p[0] * e[2],
+        _dot(r1, u2) + e[1] * p[2] + p[1] * e[2],
+    )
+    return sigma, _add(c, mp), m
+
+
+@njit(cache=True, inline="always")
+def _twist_wrench(omega, v, sigma, mc, m):
+    """(n, f) of X P, X = [[ω×, v], [0, 0]]: n = axial(ω× Σ) + m c × v = tr(Σ) ω − Σ ω + m c × v, f = ω × m c + m v."""
+    tr = sigma[0] + sigma[1] + sigma[2]
+    s_omega = _sym_apply(sigma, omega)
+    n = _add(_axpy(tr, omega, (-s_omega[0], -s_omega[1], -s_omega[2])), _cross(mc, v))
+    f = _axpy(m, v, _cross(omega, mc))
+    return n, f
+
+
+@njit(cache=True, inline="always")
+def _velocity_product_wrench(G_omega, G_nu, Omega, nu, sigma, mc, m):
+    """(n, f) of V P for V = G + W² = [[G_ω× + Ω×Ω×, u], [0, 0]], u = G_ν + Ω × ν (the twist G plus the square of W).
+
+    n = tr(Σ) G_ω − Σ G_ω + (Σ Ω) × Ω + m c × u,  f = G_ω × m c + Ω × (Ω × m c) + m u;
+    (Σ Ω) × Ω = axial(Ω×Ω× Σ) is the gyroscopic moment Ω × I Ω about the base origin.
+    """
+    u = _add(G_nu, _cross(Omega, nu))
+    tr = sigma[0] + sigma[1] + sigma[2]
+    s_g = _sym_apply(sigma, G_omega)
+    gyroscopic = _cross(_sym_apply(sigma, Omega), Omega)
+    n = _add(_axpy(tr, G_omega, (-s_g[0], -s_g[1], -s_g[2])), _add(gyroscopic, _cross(mc, u)))
+    f = _axpy(m, u, _add(_cross(G_omega, mc), _cross(Omega, _cross(Omega, mc))))
+    return n, f
+
+
+@njit(cache=True, inline="always")
+def _tip_point(M, loads):
+    """The tip origin in the base frame: M_n applied to the tip frame's origin in M_n."""
+    t = LOAD_TIP
+    return (
+        M[0] * loads[t + 3] + M[1] * loads[t + 7] + M[2] * loads[t + 11] + M[3],
+        M[4] * loads[t + 3] + M[5] * loads[t + 7] + M[6] * loads[t + 11] + M[7],
+        M[8] * loads[t + 3] + M[9] * loads[t + 7] + M[10] * loads[t + 11] + M[11],
+    )
+
+
+# ====================================================================== the shared forward pass
+@njit(cache=True, inline="always")
+def _forward_pass(links, q, s, work, bodies):
+    """From the base out: Δ_k into work and, if `bodies`, P_k and m_k T_k r̄_k as well; returns M_n.
+
+    q is one configuration (n,) or a batch (N, n) of which sample s is read in place (a view per call costs).
+    """
+    M = _IDENTITY
+    for k in range(links.shape[0]):
+        prismatic = links[k, KIND] != REVOLUTE
+        B = _compose(M, links, k)  # joint k's frame before its motion: T_{k−1} before_k
+        omega, v = _generator_twist(B, prismatic)  # Δ_k
+        M = _joint_motion(B, prismatic, _at(q, s, k))
+        _store(work, k, WORK_OMEGA, omega)
+        _store(work, k, WORK_V, v)
+        if bodies:
+            sigma, mc, m = _pseudo_inertia(M, links, k)  # P_k
+            for i in range(6):
+                work[k, WORK_SIGMA + i] = sigma[i]
+            _store(work, k, WORK_MC, mc)
+            work[k, WORK_M] = m
+            g0, gm = GRAVITY_FIRST, links[k, GRAVITY_MASS]
+            first = (  # m_k T_k r̄_k = R_M after'(m r̄) + m p_M
+                M[0] * links[k, g0] + M[1] * links[k, g0 + 1] + M[2] * links[k, g0 + 2] + gm * M[3],
+                M[4] * links[k, g0] + M[5] * links[k, g0 + 1] + M[6] * links[k, g0 + 2] + gm * M[7],
+                M[8] * links[k, g0] + M[9] * links[k, g0 + 1] + M[10] * links[k, g0 + 2] + gm * M[11],
+            )
+            _store(work, k, WORK_FIRST, first)
+            work[k, WORK_GRAVITY_MASS] = gm
+    return M
+
+
+# ====================================================================== checks (the kernels do no bounds checks)
+@njit(cache=True)
+def _all_finite(x):
+    """True unless x holds a NaN or an infinity (a loop: no temporary array, unlike np.isfinite(x).all())."""
+    for value in x.flat:  # flat, not ravel(): no copy, no shape arithmetic
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _check_states(n, q, qd, qdd, out):
+    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (6, …, n)."""
+    if q.shape != qd.shape or q.shape != qdd.shape or q.shape[-1] != n:
+        raise StateError("q, qd and qdd must share a shape (n,) or (N, n), n the chain's number of joints")
+    if out.shape[0] != ROWS or out.shape[1:] != q.shape:
+        raise StateError("the output block does not fit the states")
+    if not (_all_finite(q) and _all_finite(qd) and _all_finite(qdd)):
+        raise StateError("q, qd or qdd contains NaN or Inf")
+
+
+@njit(cache=True)
+def _check_configurations(n, q, out_fits):
+    """Raise StateError unless q is finite and of shape (n,) or (N, n), and the caller's output check passed."""
+    if q.shape[-1] != n:
+        raise StateError("q must have shape (n,) or (N, n), n the chain's number of joints")
+    if not out_fits:
+        raise StateError("the output block does not fit the configurations")
+    if not _all_finite(q):
+        raise StateError("q contains NaN or Inf")
+
+
+# ====================================================================== the terms
+@njit(cache=True, inline="always")
+def _sample_into(links, loads, q, qd, qdd, s, out, work):
+    """out[:, s] ← D q̈ = ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, h = ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, C = −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j,
+    τ_f, Jᵀw and τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them)."""
+    n = links.shape[0]
+    M = _forward_pass(links, q, s, work, True)
+    zero = (0.0, 0.0, 0.0)
+    W_omega, W_nu = zero, zero  # W_{k−1}
+    G_omega, G_nu = zero, zero  # Σ_{k≤j} [W_{k−1}, Δ_k] q̇_k, the twist part of V_j = G_j + W_j²
+    A_omega, A_nu = zero, zero  # A_j
+    for k in range(n):
+        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
+        qd_k, qdd_k = _at(qd, s, k), _at(qdd, s, k)
+        # [W_{k−1}, Δ_k] = (Ω × ω, Ω × v − ω × ν)
+        G_omega = _axpy(qd_k, _cross(W_omega, omega), G_omega)
+        G_nu = _axpy(qd_k, _add(_cross(W_omega, v), _cross(W_nu, omega)), G_nu)
+        W_omega, W_nu = _axpy(qd_k, omega, W_omega), _axpy(qd_k, v, W_nu)
+        A_omega, A_nu = _axpy(qdd_k, omega, A_omega), _axpy(qdd_k, v, A_nu)
+        sigma = (
+            work[k, WORK_SIGMA], work[k, WORK_SIGMA + 1], work[k, WORK_SIGMA + 2],
+            work[k, WORK_SIGMA + 3], work[k, WORK_SIGMA + 4], work[k, WORK_SIGMA + 5],
+        )  # fmt: skip
+        mc, m = _load(work, k, WORK_MC), work[k, WORK_M]
+        n_a, f_a = _twist_wrench(A_omega, A_nu, sigma, mc, m)  # A_k P_k
+        n_v, f_v = _velocity_product_wrench(G_omega, G_nu, W_omega, W_nu, sigma, mc, m)  # V_k P_k
+        _store(work, k, WORK_INERTIA, n_a)
+        _store(work, k, WORK_INERTIA + 3, f_a)
+        _store(work, k, WORK_CORIOLIS, n_v)
+        _store(work, k, WORK_CORIOLIS + 3, f_v)
+    g = (loads[LOAD_GRAVITY], loads[LOAD_GRAVITY + 1], loads[LOAD_GRAVITY + 2])
+    na, fa, nc, fc, y = zero, zero, zero, zero, zero
+    mass = 0.0
+    for k in range(n - 1, -1, -1):  # the backward running sums over j ≥ i
+        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
+        na, fa = _add(na, _load(work, k, WORK_INERTIA)), _add(fa, _load(work, k, WORK_INERTIA + 3))
+        nc, fc = _add(nc, _load(work, k, WORK_CORIOLIS)), _add(fc, _load(work, k, WORK_CORIOLIS + 3))
+        y, mass = _add(y, _load(work, k, WORK_FIRST)), mass + work[k, WORK_GRAVITY_MASS]
+        _put(out, ROW_INERTIA, s, k, _dot(na, omega) + _dot(fa, v))  # ⟨(n, f), Δ_k⟩ = n·ω + f·v
+        _put(out, ROW_CORIOLIS, s, k, _dot(nc, omega) + _dot(fc, v))
+        _put(out, ROW_GRAVITY, s, k, -_dot(g, _axpy(mass, v, _cross(omega, y))))  # −ḡ Δ_k (y, m̄)
+    _friction_into(n, loads, qd, s, out)
+    _external_into(n, M, loads, work, s, out)
+    for k in range(n):
+        total = _get(out, 0, s, k) + _get(out, 1, s, k) + _get(out, 2, s, k) + _get(out, 3, s, k) + _get(out, 4, s, k)
+        _put(out, ROW_TOTAL, s, k, total)
+
+
+@njit(cache=True, inline="always")
+def _friction_into(n, loads, qd, s, out):
+    """out[τ_f, s] ← viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
+    for k in range(n):
+        at = LOAD_FRICTION + 3 * k
+        viscous, coulomb = loads[at], loads[at + 1]
+        value = 0.0
+        if viscous != 0.0 or coulomb != 0.0:
+            x = _at(qd, s, k)
+            value = viscous * x + coulomb * np.tanh(x / loads[at + 2])
+        _put(out, ROW_FRICTION, s, k, value)
+
+
+@njit(cache=True, inline="always")
+def _external_into(n, M, loads, work, s, out):
+    """out[Jᵀw, s] ← (v_k + ω_k × p)·f + ω_k·m, with p the tip origin, Δ_k = (ω_k, v_k) from the forward pass
+    and w = (f, m) turned into the base frame (R_tip f, R_tip m) when it is given in the tip frame."""
+    w = LOAD_WRENCH
+    f = (loads[w], loads[w + 1], loads[w + 2])
+    m = (loads[w + 3], loads[w + 4], loads[w + 5])
+    if f == (0.0, 0.0, 0.0) and m == (0.0, 0.0, 0.0):
+        for k in range(n):
+            _put(out, ROW_EXTERNAL, s, k, 0.0)
+        return
+    p = _tip_point(M, loads)
+    if loads[w + 6] != 0.0:  # given in the tip frame: R_tip = R_M · tip[:, :3]
+        tip = loads[LOAD_TIP : LOAD_TIP + 12]  # row-major 3x4: tip[4 r + c]
+        R0 = (M[0] * tip[0] + M[1] * tip[4] + M[2] * tip[8], M[0] * tip[1] + M[1] * tip[5] + M[2] * tip[9],
+              M[0] * tip[2] + M[1] * tip[6] + M[2] * tip[10])  # fmt: skip
+        R1 = (M[4] * tip[0] + M[5] * tip[4] + M[6] * tip[8], M[4] * tip[1] + M[5] * tip[5] + M[6] * tip[9],
+              M[4] * tip[2] + M[5] * tip[6] + M[6] * tip[10])  # fmt: skip
+        R2 = (M[8] * tip[0] + M[9] * tip[4] + M[10] * tip[8], M[8] * tip[1] + M[9] * tip[5] + M[10] * tip[9],
+              M[8] * tip[2] + M[9] * tip[6] + M[10] * tip[10])  # fmt: skip
+        f = (_dot(R0, f), _dot(R1, f), _dot(R2, f))
+        m = (_dot(R0, m), _dot(R1, m), _dot(R2, m))
+    for k in range(n):
+        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
+        _put(out, ROW_EXTERNAL, s, k, _dot(_add(v, _cross(omega, p)), f) + _dot(omega, m))
+
+
+@njit(cache=True)
+def _samples_into(links, loads, q, qd, qdd, out, work, start, stop):
+    """Samples start..stop−1 of a batch; a call, not inlined, so that parfors never analyses the pass."""
+    for s in range(start, stop):
+        _sample_into(links, loads, q, qd, qdd, s, out, work)
+
+
+@njit(cache=True)
+def inverse_dynamics(links, loads, work, q, qd, qdd, out):
+    """out (6, n) ← the terms of one state (n,), or out (6, N, n) ← those of N states (N, n), one thread."""
+    _check_states(links.shape[0], q, qd, qdd, out)
+    for s in range(1 if q.ndim == 1 else q.shape[0]):
+        _sample_into(links, loads, q, qd, qdd, s, out, work)
+
+
+@njit(cache=True, parallel=True)
+def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks):
+    """out (6, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
+    _check_states(links.shape[0], q, qd, qdd, out)
+    N = q.shape[0]
+    for c in prange(chunks):
+        _samples_into(links, loads, q, qd, qdd, out, chunk_work[c], c * N // chunks, (c + 1) * N // chunks)
+
+
+# ====================================================================== the mass matrix
+@njit(cache=True)
+def _mass_matrix_into(links, q, D, work):
+    """D_ic = D_ci = ⟨Δ_c P̄_c, Δ_i⟩ for i ≤ c, with P̄_c = Σ_{j≥c} P_j the composite pseudo-inertia."""
+    n = links.shape[0]
+    _forward_pass(links, q, 0, work, True)
+    sigma = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    mc = (0.0, 0.0, 0.0)
+    m = 0.0
+    for c in range(n - 1, -1, -1):
+        S = WORK_SIGMA
+        sigma = (
+            sigma[0] + work[c, S], sigma[1] + work[c, S + 1], sigma[2] + work[c, S + 2],
+            sigma[3] + work[c, S + 3], sigma[4] + work[c, S + 4], sigma[5] + work[c, S + 5],
+        )  # fmt: skip
+        mc = _add(mc, _load(work, c, WORK_MC))
+        m += work[c, WORK_M]
+        n_c, f_c = _twist_wrench(_load(work, c, WORK_OMEGA), _load(work, c, WORK_V), sigma, mc, m)  # Δ_c P̄_c
+        for i in range(c + 1):
+            D[i, c] = _dot(n_c, _load(work, i, WORK_OMEGA)) + _dot(f_c, _load(work, i, WORK_V))
+            D[c, i] = D[i, c]
+
+
+@njit(cache=True)
+def mass_matrix(links, work, q, D):
+    """D (n, n) ← D(q)."""
+    n = links.shape[0]
+    _check_configurations(n, q, q.ndim == 1 and D.shape == (n, n))
+    _mass_matrix_into(links, q, D, work)
+
+
+@njit(cache=True, parallel=True)
+def mass_matrix_batch(links, chunk_work, q, D, chunks):
+    """D (N, n, n) ← D(q) for N configurations (N, n), in `chunks` pieces over the thread pool."""
+    n, N = links.shape[0], q.shape[0]
+    _check_configurations(n, q, D.shape == (N, n, n))
+    for c in prange(chunks):
+        work = chunk_work[c]
+        for s in range(c * N // chunks, (c + 1) * N // chunks):
+            _mass_matrix_into(links, q[s], D[s], work)
+
+
+# ====================================================================== the tip's pose and Jacobian
+@njit(cache=True)
+def _tip_jacobian_into(links, loads, q, J, work):
+    """J[:, k] = (v_k + ω_k × p, ω_k): Δ_k applied to the tip origin p, linear rows first."""
+    p = _tip_point(_forward_pass(links, q, 0, work, False), loads)
+    for k in range(links.shape[0]):
+        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
+        w = _cross(omega, p)
+        for i in range(3):
+            J[i, k] = v[i] + w[i]
+            J[3 + i, k] = omega[i]
+
+
+@njit(cache=True)
+def tip_jacobian(links, loads, work, q, J):
+    """J (6, n) ← the tip Jacobian at q (n,), or J (N, 6, n) ← those at the rows of q (N, n)."""
+    n = links.shape[0]
+    if q.ndim == 1:
+        _check_configurations(n, q, J.shape == (6, n))
+        _tip_jacobian_into(links, loads, q, J, work)
+    else:
+        _check_configurations(n, q, J.shape == (q.shape[0], 6, n))
+        for s in range(q.shape[0]):
+            _tip_jacobian_into(links, loads, q[s], J[s], work)
+
+
+@njit(cache=True)
+def _tip_pose_into(links, loads, q, T, work):
+    """T (4, 4) ← T_n · tip = M_n · (after'_n tip): the tip frame in the base frame."""
+    M = _forward_pass(links, q, 0, work, False)
+    tip = loads[LOAD_TIP : LOAD_TIP + 12]
+    for r in range(3):
+        for c in range(4):
+            T[r, c] = M[4 * r] * tip[c] + M[4 * r + 1] * tip[4 + c] + M[4 * r + 2] * tip[8 + c]
+        T[r, 3] += M[4 * r + 3]
+    T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True)
+def tip_pose(links, loads, work, q, T):
+    """T (4, 4) ← the tip pose at q (n,), or T (N, 4, 4) ← those at the rows of q (N, n)."""
+    n = links.shape[0]
+    if q.ndim == 1:
+        _check_configurations(n, q, T.shape == (4, 4))
+        _tip_pose_into(links, loads, q, T, work)
+    else:
+        _check_configurations(n, q, T.shape == (q.shape[0], 4, 4))
+        for s in range(q.shape[0]):
+            _tip_pose_into(links, loads, q[s], T[s], work)

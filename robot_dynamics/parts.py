@@ -1,0 +1,310 @@
+"""The parts a RobotModel is made of (joints, rigid bodies, friction, a wrench) and the Terms it returns.
+
+Value types: frozen dataclasses whose fields are already numbers and float64 arrays (`RigidBody.of` and `Joint.of`
+build them from lists); and the checks that turn a user's numbers into them, with one-line ModelErrors.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_dynamics.errors import ModelError
+from robot_dynamics.spatial import REVOLUTE, Matrix
+
+Vector = NDArray[np.float64]
+WrenchFrame = Literal["tip", "base"]
+
+# Physical validity is checked with a tolerance relative to the body's own scale, so that rounding in a file
+# (a cylinder's inertia written to six digits) is not called unphysical.
+_VALIDITY_RTOL = 1e-9
+# A joint's axis must be a unit vector to this tolerance (Joint.of divides by the norm, leaving ~1e-16).
+_UNIT_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Mass m, centre of mass c and inertia tensor I_c about c, all in the axes of the frame the body is given in.
+
+    The fields are a float and float64 arrays (3,) and (3, 3); `RigidBody.of` builds one from numbers and lists.
+    """
+
+    mass: float = 0.0
+    com: Vector = field(default_factory=lambda: np.zeros(3))
+    inertia: Matrix = field(default_factory=lambda: np.zeros((3, 3)))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.mass, numbers.Real):
+            raise ModelError(f"RigidBody.mass must be a number, got {self.mass!r}")
+        _require_array(self.com, (3,), "RigidBody.com", "RigidBody.of")
+        _require_array(self.inertia, (3, 3), "RigidBody.inertia", "RigidBody.of")
+
+    @classmethod
+    def of(cls, mass: float = 0.0, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None) -> RigidBody:
+        """A body from numbers: com three numbers, inertia a 3x3 tensor (default zero, a point mass)."""
+        I = np.zeros((3, 3)) if inertia is None else np.array(inertia, dtype=float).reshape(3, 3)
+        return cls(float(mass), np.array(com, dtype=float).reshape(3), I)
+
+    def inertia_about_origin(self) -> Matrix:
+        """I_o = I_c + m (|c|² 1 − c cᵀ), the parallel-axis theorem."""
+        c = self.com
+        return self.inertia + self.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+
+    def pseudo_inertia(self) -> Matrix:
+        """J = [[tr(I_o)/2 · 1 − I_o, m c], [m cᵀ, m]], the lecture's 4x4 pseudo-inertia (∫ r̄ r̄ᵀ dm)."""
+        I_o = self.inertia_about_origin()
+        J = np.zeros((4, 4))
+        J[:3, :3] = 0.5 * np.trace(I_o) * np.eye(3) - I_o
+        J[:3, 3] = J[3, :3] = self.mass * self.com
+        J[3, 3] = self.mass
+        return J
+
+    def transformed(self, T: Matrix) -> RigidBody:
+        """The same body described in frame A, given T = pose of its frame B in A: c' = R c + p, I' = R I Rᵀ."""
+        R, p = T[:3, :3], T[:3, 3]
+        return RigidBody(self.mass, R @ self.com + p, R @ self.inertia @ R.T)
+
+    def __add__(self, other: RigidBody) -> RigidBody:
+        """Two bodies in one frame, rigidly joined: masses add, c is the weighted mean, inertias add about it."""
+        m = self.mass + other.mass
+        if m == 0.0:
+            return RigidBody(0.0, np.zeros(3), self.inertia + other.inertia)
+        c = (self.mass * self.com + other.mass * other.com) / m
+        I_o = self.inertia_about_origin() + other.inertia_about_origin()
+        return RigidBody(m, c, I_o - m * (float(c @ c) * np.eye(3) - np.outer(c, c)))
+
+    def validate(self, where: str) -> None:
+        """Raise ModelError unless m ≥ 0, everything is finite, I_c is symmetric and the pseudo-inertia J ⪰ 0.
+
+        J ⪰ 0 is the full condition for a physically realisable body (Wensing, Kim & Slotine 2017): it implies
+        I_c ⪰ 0 and the triangle inequalities Ixx + Iyy ≥ Izz of the principal moments.
+        """
+        if not (np.isfinite(self.mass) and np.all(np.isfinite(self.com)) and np.all(np.isfinite(self.inertia))):
+            raise ModelError(f"{where}: mass, centre of mass and inertia must be finite numbers")
+        if self.mass < 0.0:
+            raise ModelError(f"{where}: negative mass {self.mass:g} kg")
+        I = self.inertia
+        scale = max(float(np.max(np.abs(I))), 1e-300)
+        if np.max(np.abs(I - I.T)) > _VALIDITY_RTOL * scale:
+            raise ModelError(f"{where}: inertia tensor is not symmetric")
+        moments = np.linalg.eigvalsh(I)
+        if moments[0] < -_VALIDITY_RTOL * scale:
+            raise ModelError(f"{where}: inertia not physically valid: a principal moment is negative ({moments[0]:g})")
+        a, b, c = moments
+        if a + b < c - 1e-6 * scale:
+            raise ModelError(
+                f"{where}: inertia not physically valid: principal moments {a:g}, {b:g}, {c:g} break the triangle "
+                "inequality (the two smaller must add to at least the largest)"
+            )
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One moving joint: A(q) = before · exp(Q q) · after, Q about/along the unit `axis` in the frame between.
+
+    `axis` is a unit float64 (3,) array and before/after are (4, 4); `Joint.of` normalises an axis of any length.
+    """
+
+    name: str
+    kind: int  # REVOLUTE or PRISMATIC
+    axis: Vector
+    before: Matrix
+    after: Matrix
+    effort_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        where = f"joint '{self.name}'"
+        _require_array(self.axis, (3,), f"{where}: axis", "Joint.of")
+        _require_array(self.before, (4, 4), f"{where}: before", "Joint.of")
+        _require_array(self.after, (4, 4), f"{where}: after", "Joint.of")
+        if not abs(float(np.linalg.norm(self.axis)) - 1.0) <= _UNIT_TOLERANCE:  # the generators assume a unit axis
+            raise ModelError(f"{where}: axis {self.axis.tolist()} is not a unit vector (Joint.of normalises it)")
+
+    @classmethod
+    def of(
+        cls,
+        name: str,
+        kind: int,
+        axis: ArrayLike,
+        before: ArrayLike,
+        after: ArrayLike,
+        effort_limit: float | None = None,
+    ) -> Joint:
+        """A joint from numbers and lists, its axis scaled to unit length (ModelError for an axis of length 0)."""
+        a = np.array(axis, dtype=float).reshape(3)
+        norm = float(np.linalg.norm(a))
+        if not norm > 1e-12:
+            raise ModelError(f"joint '{name}': axis {a.tolist()} has no direction")
+        before, after = np.array(before, dtype=float), np.array(after, dtype=float)
+        return cls(name, kind, a / norm, before, after, effort_limit)
+
+    @property
+    def kind_name(self) -> str:
+        return "revolute" if self.kind == REVOLUTE else "prismatic"
+
+
+@dataclass(frozen=True)
+class Friction:
+    """τ_f = viscous · q̇ + coulomb · tanh(q̇ / smoothing): Coulomb friction smoothed within ±smoothing of q̇ = 0."""
+
+    viscous: Vector | float
+    coulomb: Vector | float
+    smoothing: float = 1e-3  # rad/s or m/s; tanh reaches 76 % of the Coulomb level at q̇ = smoothing
+
+    @property
+    def active(self) -> bool:
+        """Whether any coefficient is non-zero (the compiled kernel decides per joint on its own)."""
+        return bool(np.any(self.viscous) or np.any(self.coulomb))
+
+    def table(self, n: int) -> Matrix:
+        """(n, 3) rows (viscous, coulomb, smoothing) as the compiled kernel reads them; scalars apply to all joints."""
+        viscous, coulomb = np.broadcast_to(self.viscous, n), np.broadcast_to(self.coulomb, n)
+        return np.column_stack([viscous, coulomb, np.full(n, float(self.smoothing))])
+
+    def torque(self, qd: Vector) -> Vector:
+        """τ_f for one state (n,) or a batch (N, n)."""
+        return self.viscous * qd + self.coulomb * np.tanh(qd / self.smoothing)
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """A constant wrench w = (force, torque) that the robot exerts on its environment at the tip frame's origin.
+
+    Expressed in the tip frame (it turns with the tool) or the base frame. The joint torque needed to hold it is
+    +Jᵀ w, J the tip's geometric Jacobian (linear rows first) in the same frame as w. Equivalently the environment
+    pushes back with −w, and the equation of motion is D q̈ + h + C = τ + Jᵀ(−w).
+    """
+
+    force: Vector
+    torque: Vector
+    frame: WrenchFrame = "tip"
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(self.force) or np.any(self.torque))
+
+    def vector(self) -> Vector:
+        """(7,) = (force, torque, 1.0 if in the tip frame else 0.0), as the compiled kernel reads it."""
+        in_tip = 1.0 if self.frame == "tip" else 0.0
+        return np.concatenate([np.ravel(self.force), np.ravel(self.torque), [in_tip]]).astype(np.float64)
+
+    def on_base(self, tip_rotation: Matrix) -> Vector:
+        """w = (force, torque) in the base frame, given the tip's rotation R (one (3, 3) or a batch (N, 3, 3))."""
+        w = np.concatenate([self.force, self.torque])
+        if self.frame == "base":
+            return w
+        return np.concatenate([tip_rotation @ self.force, tip_rotation @ self.torque], axis=-1)
+
+
+@dataclass(slots=True)  # not frozen: a frozen dataclass's __init__ sets each field through object.__setattr__, slowly
+class Terms:
+    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum.
+
+    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w; leave `total` out and it is added up here.
+    """
+
+    inertia: Vector  # D(q) q̈
+    coriolis: Vector  # h(q, q̇)
+    gravity: Vector  # C(q)
+    friction: Vector  # τ_f(q̇)
+    external: Vector  # +Jᵀ w
+    total: Vector = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.total is None:
+            self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external
+
+
+# ---------------------------------------------------------------------------------------------- checked numbers
+def checked_scalar(value: object, name: str) -> float:
+    """A finite number."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ModelError(f"{name} must be finite, got {x}")
+    return x
+
+
+def checked_vector(value: ArrayLike, size: int, name: str) -> Vector:
+    """`size` finite numbers, as a new float64 array."""
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be a list of {size} numbers, got {value!r}") from None
+    if v.shape != (size,):
+        raise ModelError(f"{name} must be a list of {size} numbers, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ModelError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _require_array(value: object, shape: tuple[int, ...], name: str, builder: str) -> None:
+    """ModelError unless value is a float64 array of this shape (a field of a value type: no conversion here)."""
+    if not (isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == shape):
+        raise ModelError(f"{name} must be a float64 array of shape {shape} ({builder} converts numbers and lists)")
+
+
+def checked_friction(viscous: ArrayLike, coulomb: ArrayLike, smoothing: object, n: int) -> Friction:
+    """Friction for n joints, checked: coefficients ≥ 0 (a scalar for every joint, or one per joint), smoothing > 0."""
+    v = checked_per_joint(viscous, n, "friction.viscous")
+    c = checked_per_joint(coulomb, n, "friction.coulomb")
+    if np.any(v < 0) or np.any(c < 0):
+        raise ModelError("friction coefficients must be ≥ 0")
+    s = checked_scalar(smoothing, "friction.smoothing")
+    if not s > 0.0:
+        raise ModelError(f"friction.smoothing must be > 0, got {s:g}")
+    return Friction(v, c, s)
+
+
+def checked_wrench(force: ArrayLike, torque: ArrayLike, frame: object) -> Wrench:
+    """A Wrench, checked: force and torque three finite numbers each, frame 'tip' or 'base'."""
+    if frame not in ("tip", "base"):
+        raise ModelError(f"wrench.frame must be 'tip' or 'base', got {frame!r}")
+    force, torque = checked_vector(force, 3, "wrench.force"), checked_vector(torque, 3, "wrench.torque")
+    return Wrench(force, torque, frame)  # type: ignore[arg-type]
+
+
+def checked_per_joint(value: ArrayLike, n: int, name: str) -> Vector:
+    """A scalar for every joint, or one value per joint."""
+    if np.ndim(value) == 0:
+        return np.full(n, checked_scalar(value, name))
+    return checked_vector(value, n, name)
+
+
+def inertia_tensor(value: ArrayLike, name: str) -> Matrix:
+    """A 3x3 tensor, or URDF's six (ixx, ixy, ixz, iyy, iyz, izz) — the tensor's own elements, signs as written."""
+    wanted = f"{name} must be six numbers (ixx, ixy, ixz, iyy, iyz, izz) or a 3x3 matrix"
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{wanted}, got {value!r}") from None
+    if v.shape == (6,):
+        ixx, ixy, ixz, iyy, iyz, izz = v
+        v = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if v.shape != (3, 3):
+        raise ModelError(f"{wanted}, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ModelError(f"{name} must be finite")
+    return v
+
+
+__all__ = [
+    "Friction",
+    "Joint",
+    "RigidBody",
+    "Terms",
+    "Wrench",
+    "WrenchFrame",
+    "checked_friction",
+    "checked_per_joint",
+    "checked_scalar",
+    "checked_vector",
+    "checked_wrench",
+    "inertia_tensor",
+]
