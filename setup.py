@@ -19,7 +19,11 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML"],
-    extras_require={"ros": ["rosbags", "matplotlib"], "tools": ["rosbags", "matplotlib", "sympy"]},
+    extras_require={
+        "ros": ["rosbags", "matplotlib"],
+        "tools": ["rosbags", "matplotlib", "sympy"],
+        "sim": ["mujoco"],
+    },
     zip_safe=False,
     maintainer="robot_dynamics developers",
     maintainer_email="dev@robot-dynamics.local",

@@ -14,6 +14,7 @@ SUBCOMMAND_MODULES = (
     "robot_dynamics.demo",
     "robot_dynamics.bags.commands",
     "robot_dynamics.symbolic_cli",
+    "robot_dynamics.sim.command",
 )
 
 
