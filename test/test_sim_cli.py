@@ -33,7 +33,9 @@ ROOT = Path(__file__).resolve().parent.parent
         (["--plot", "/no/folder/x.png"], "the folder /no/folder does not exist"),
     ],
 )
-def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_input_is_one_line_and_exit_code_2(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert cli.main(["sim", *args, "--no-files" if "--plot" not in args else "--csv=x.csv"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.count("\n") == 1 and err.startswith("robot-dynamics sim: error: ") and message in err
@@ -42,8 +44,12 @@ def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str, ca
 def test_a_model_file_that_does_not_load(tmp_path: Path) -> None:
     bad = tmp_path / "arm.yaml"
     bad.write_text("name: arm\nconvention: standard\njoints: []\n")
-    done = subprocess.run([sys.executable, "-m", "robot_dynamics", "sim", str(bad), "--no-files"],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "robot_dynamics", "sim", str(bad), "--no-files"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"robot-dynamics sim: error: {bad}")
 

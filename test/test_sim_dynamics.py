@@ -80,7 +80,9 @@ def test_mass_scale_scales_every_torque_but_gravity_free_of_it() -> None:
     nominal = build_robot(model, TWO_LINK)
     heavier = build_robot(model, TWO_LINK, mismatch=Mismatch(mass_scale=1.1))
     for q, qd, qdd in states(2, count=5):
-        np.testing.assert_allclose(heavier.inverse(q, qd, qdd), 1.1 * nominal.inverse(q, qd, qdd), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            heavier.inverse(q, qd, qdd), 1.1 * nominal.inverse(q, qd, qdd), rtol=1e-9, atol=1e-12
+        )
 
 
 def test_export_is_valid_mjcf_with_the_models_joints() -> None:

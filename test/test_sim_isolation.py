@@ -22,6 +22,10 @@ def test_mujoco_is_imported_by_the_simulation_only() -> None:
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
     # and the simulation does import it: the check above would notice if it came in through the library
-    sim = subprocess.run([sys.executable, "-c", "import sys, robot_dynamics.sim.robot; print('mujoco' in sys.modules)"],
-                         capture_output=True, text=True, timeout=120)
+    sim = subprocess.run(
+        [sys.executable, "-c", "import sys, robot_dynamics.sim.robot; print('mujoco' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert sim.stdout.strip() == "True", sim.stderr

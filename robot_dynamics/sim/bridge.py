@@ -52,9 +52,18 @@ class Topics:
     def node_arguments(self) -> list[str]:
         """The node's --ros-args that wire it to these topics and to the sim clock."""
         return [
-            "-r", f"__ns:={self.namespace}", "-r", f"__node:={self.node_name}",
-            "-r", f"joint_states:={self.resolve(self.desired)}", "-r", f"effort_commands:={self.resolve(self.commands)}",
-            "-r", f"/clock:={self.resolve(self.clock)}", "-p", "use_sim_time:=true",
+            "-r",
+            f"__ns:={self.namespace}",
+            "-r",
+            f"__node:={self.node_name}",
+            "-r",
+            f"joint_states:={self.resolve(self.desired)}",
+            "-r",
+            f"effort_commands:={self.resolve(self.commands)}",
+            "-r",
+            f"/clock:={self.resolve(self.clock)}",
+            "-p",
+            "use_sim_time:=true",
         ]
 
 
@@ -96,17 +105,21 @@ class Bridge:
             from std_msgs.msg import Float64MultiArray
 
             self._subscription = self.node.create_subscription(
-                Float64MultiArray, topic, lambda m: feed.receive(np.asarray(m.data)), 10)
+                Float64MultiArray, topic, lambda m: feed.receive(np.asarray(m.data)), 10
+            )
         else:
             self._subscription = self.node.create_subscription(
-                self._JointState, topic, lambda m: self._on_joint_state(m, feed), 10)
+                self._JointState, topic, lambda m: self._on_joint_state(m, feed), 10
+            )
         return topic
 
     def _on_joint_state(self, msg: Any, feed: Feedforward) -> None:
         names = tuple(msg.name)
         index = self._index.get(names, ...)
         if index is ...:
-            index = self._index[names] = [names.index(j) for j in self.joint_names] if set(self.joint_names) <= set(names) else None
+            index = self._index[names] = (
+                [names.index(j) for j in self.joint_names] if set(self.joint_names) <= set(names) else None
+            )
         effort = np.asarray(msg.effort)
         if index is None or effort.size != len(names):
             feed.receive(np.zeros(0))  # counted as unmatched

@@ -29,37 +29,79 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "feedforward of inverse_dynamics_node (started here, over DDS); compare the tracking errors case by case. "
         "No MODEL: the lecture's two-link arm. All topics live under --namespace.",
     )
-    p.add_argument("model", nargs="?", default=None, metavar="MODEL", help="URDF or DH file (default: the two-link arm)")
+    p.add_argument(
+        "model", nargs="?", default=None, metavar="MODEL", help="URDF or DH file (default: the two-link arm)"
+    )
     p.add_argument("--base-link", default=None, help="URDF chain start")
     p.add_argument("--tip-link", default=None, help="URDF chain end")
-    p.add_argument("--sim-model", choices=("auto", "urdf", "mjcf"), default="auto",
-                   help="what MuJoCo simulates: the URDF itself, or the model's MJCF export (auto: urdf for URDFs)")
-    p.add_argument("--node-params", default=None, metavar="YAML",
-                   help="the node's params file (default the two-link arm's; MODEL overrides its model_file)")
-    p.add_argument("--external-node", action="store_true",
-                   help="do not start a node: one runs already, remapped as printed at the start")
-    p.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
-                   help="lockstep: a step waits for its feedforward (sim time, deterministic); free: wall-clock rate")
+    p.add_argument(
+        "--sim-model",
+        choices=("auto", "urdf", "mjcf"),
+        default="auto",
+        help="what MuJoCo simulates: the URDF itself, or the model's MJCF export (auto: urdf for URDFs)",
+    )
+    p.add_argument(
+        "--node-params",
+        default=None,
+        metavar="YAML",
+        help="the node's params file (default the two-link arm's; MODEL overrides its model_file)",
+    )
+    p.add_argument(
+        "--external-node",
+        action="store_true",
+        help="do not start a node: one runs already, remapped as printed at the start",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("lockstep", "free"),
+        default="lockstep",
+        help="lockstep: a step waits for its feedforward (sim time, deterministic); free: wall-clock rate",
+    )
     p.add_argument("--cases", default=DEFAULT_CASES, help=f"comma-separated, any of {DEFAULT_CASES} (default all)")
     p.add_argument("--duration", type=positive_float, default=2.0, help="seconds of trajectory (default 2)")
     p.add_argument("--rate", type=positive_float, default=1000.0, help="simulation and control rate, Hz (default 1000)")
-    p.add_argument("--bandwidth", type=float, default=20.0,
-                   help="PD gains critically damped at this many rad/s per joint, from D(q_d(0)) (default 20)")
+    p.add_argument(
+        "--bandwidth",
+        type=float,
+        default=20.0,
+        help="PD gains critically damped at this many rad/s per joint, from D(q_d(0)) (default 20)",
+    )
     p.add_argument("--damping-ratio", type=float, default=1.0, help="ζ of those gains (default 1)")
     p.add_argument("--kp", type=float, nargs="+", default=None, help="explicit stiffness: 1 value or one per joint")
     p.add_argument("--kd", type=float, nargs="+", default=None, help="explicit damping: 1 value or one per joint")
-    p.add_argument("--mass-scale", type=float, default=None,
-                   help="the mismatch case: every simulated link's mass and inertia × this (default 1.1)")
-    p.add_argument("--payload", type=float, default=None, metavar="KG",
-                   help="the mismatch case: a payload (a 5 cm ball) at the tip the node does not know about")
-    p.add_argument("--payload-com", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
-                   help="its centre in the tip frame, m")
+    p.add_argument(
+        "--mass-scale",
+        type=float,
+        default=None,
+        help="the mismatch case: every simulated link's mass and inertia × this (default 1.1)",
+    )
+    p.add_argument(
+        "--payload",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="the mismatch case: a payload (a 5 cm ball) at the tip the node does not know about",
+    )
+    p.add_argument(
+        "--payload-com",
+        type=float,
+        nargs=3,
+        default=(0.0, 0.0, 0.0),
+        metavar=("X", "Y", "Z"),
+        help="its centre in the tip frame, m",
+    )
     p.add_argument("--trajectory", default=None, metavar="BAG", help="desired JointStates (effort = q̈) from a bag")
     p.add_argument("--trajectory-topic", default=None, help="the bag's JointState topic (if it has several)")
-    p.add_argument("--timeout", type=positive_float, default=0.25,
-                   help="s: the longest a step waits for its feedforward, and holds the last one (default 0.25)")
+    p.add_argument(
+        "--timeout",
+        type=positive_float,
+        default=0.25,
+        help="s: the longest a step waits for its feedforward, and holds the last one (default 0.25)",
+    )
     p.add_argument("--integrator", choices=("euler", "rk4", "implicitfast"), default="euler", help="MuJoCo's")
-    p.add_argument("--namespace", default="/robot_dynamics_sim", help="where every topic lives (default /robot_dynamics_sim)")
+    p.add_argument(
+        "--namespace", default="/robot_dynamics_sim", help="where every topic lives (default /robot_dynamics_sim)"
+    )
     p.add_argument("--joint-states-topic", default="joint_states", help="measured state out")
     p.add_argument("--clock-topic", default="clock", help="sim time out (the node is remapped to it)")
     p.add_argument("--desired-topic", default="desired_joint_states", help="desired state out, to the node")
@@ -69,7 +111,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--csv", default="sim_tracking.csv", help="CSV to write (default sim_tracking.csv)")
     p.add_argument("--no-files", action="store_true", help="write neither the PNG nor the CSV")
     p.add_argument("--export-mjcf", default=None, metavar="FILE", help="write the model's MJCF export and exit")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)")
+    p.add_argument(
+        "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)"
+    )
     p.set_defaults(run=run)
 
 
@@ -92,19 +136,33 @@ def config_from(args: argparse.Namespace):  # -> SimConfig (sim imports are defe
             raise ModelError(f"--payload must be a mass > 0 kg, got {args.payload:g}")
         payload = Payload(args.payload, tuple(args.payload_com))
     scale = args.mass_scale if args.mass_scale is not None else (1.0 if payload is not None else 1.1)
-    topics = Topics(args.namespace, args.joint_states_topic, args.clock_topic, args.desired_topic,
-                    args.commands_topic, args.node_name)
+    mismatch = Mismatch(payload, scale) if args.mass_scale is not None or payload is not None else None
+    topics = Topics(
+        args.namespace,
+        args.joint_states_topic,
+        args.clock_topic,
+        args.desired_topic,
+        args.commands_topic,
+        args.node_name,
+    )
     if not args.namespace.startswith("/"):
         raise ModelError(f"--namespace must be absolute (start with /), got {args.namespace!r}")
     return SimConfig(
         model_path=Path(args.model) if args.model else default_model_path(),
-        base_link=args.base_link, tip_link=args.tip_link, sim_model=args.sim_model,
+        base_link=args.base_link,
+        tip_link=args.tip_link,
+        sim_model=args.sim_model,
         node_params=Path(args.node_params) if args.node_params else DEFAULT_PARAMS,
-        cases=tuple(case(n, args.mode) for n in names), duration=args.duration, rate=args.rate,
+        cases=tuple(case(n, args.mode, mismatch) for n in names),
+        duration=args.duration,
+        rate=args.rate,
         gains=GainChoice(args.bandwidth, args.damping_ratio, _tuple(args.kp), _tuple(args.kd)),
-        mismatch=Mismatch(payload, scale), trajectory=Path(args.trajectory) if args.trajectory else None,
-        trajectory_topic=args.trajectory_topic, timeout=args.timeout, integrator=args.integrator,
-        topics=topics, start_node=not args.external_node,
+        trajectory=Path(args.trajectory) if args.trajectory else None,
+        trajectory_topic=args.trajectory_topic,
+        timeout=args.timeout,
+        integrator=args.integrator,
+        topics=topics,
+        start_node=not args.external_node,
     )
 
 
@@ -161,16 +219,18 @@ def _run_live(args: argparse.Namespace, prepared) -> int:
     env = ros_environment(domain, log_dir, fast_discovery=True)
     saved = {k: os.environ.get(k) for k in ENVIRONMENT_KEYS}
     os.environ.update({k: env[k] for k in ENVIRONMENT_KEYS if k in env})  # this process's rclpy: the same domain
-    model, robot = prepared.model, prepared.robots[False]
+    model, robot = prepared.model, prepared.robots[None]
     print(f"robot-dynamics sim: {model.describe()}")
     print(f"  simulated robot: {robot.describe()}, MuJoCo {_mujoco_version()}")
-    print(f"  controller: {_gains_text(config, prepared)}; trajectory: {prepared.desired.description}; {config.cases[0].mode}")
+    print(f"  controller: {_gains_text(config, prepared)}")
+    print(f"  trajectory: {prepared.desired.description}; {config.cases[0].mode}")
     if any(c.feedforward for c in config.cases):
         verb = "expecting a running" if not config.start_node else "starting"
         print(f"  {verb} inverse_dynamics_node --ros-args {' '.join(prepared.node_arguments())}")
     print(f"  ROS_DOMAIN_ID={domain}, discovery on this machine only; topics under {config.topics.namespace}/")
     try:
-        results = session.run(prepared, env, log_dir, progress=report.TerminalProgress(rate=config.rate))
+        progress = report.TerminalProgress(rate=config.rate)
+        results = session.run(prepared, env, log_dir, progress=progress, say=progress.say)
     except RuntimeError as exc:
         print(f"robot-dynamics sim: error: {exc}; logs in {log_dir}", file=sys.stderr)
         return 1
@@ -191,7 +251,9 @@ def _run_live(args: argparse.Namespace, prepared) -> int:
         print(f"  wrote {png.resolve()} and {csv.resolve()}")
     lost = sum(r.counts.zeroed for r in results)
     if lost:
-        print(f"robot-dynamics sim: {lost} steps ran with zero feedforward: the comparison is not valid", file=sys.stderr)
+        print(
+            f"robot-dynamics sim: {lost} steps ran with zero feedforward: the comparison is not valid", file=sys.stderr
+        )
         return 1
     return 0
 

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from robot_dynamics.sim.bridge import NS, Bridge
 from robot_dynamics.sim.controller import Feedforward, FeedforwardCounts, Gains, clamp
-from robot_dynamics.sim.robot import SimRobot
+from robot_dynamics.sim.robot import Mismatch, SimRobot
 from robot_dynamics.sim.trajectory import Desired
 
 Array = NDArray[np.float64]
@@ -39,7 +39,7 @@ class Case:
     label: str
     feedforward: str | None  # None (PD alone), "gravity", "torques" or "commands" (bridge.SOURCES)
     mode: str = "lockstep"
-    mismatch: bool = False
+    mismatch: Mismatch | None = None  # what the simulated robot has that the node's model has not
 
 
 @dataclass
@@ -74,9 +74,20 @@ class CaseResult:
 Progress = Callable[[Case, int, int, FeedforwardCounts], None]
 
 
-def run_case(robot: SimRobot, bridge: Bridge, desired: Desired, gains: Gains, case: Case, *, rate: float,
-             timeout: float, clock_start_ns: int, node_alive: Callable[[], bool] = lambda: True,
-             progress: Progress | None = None, say: Callable[[str], None] = print) -> CaseResult:
+def run_case(
+    robot: SimRobot,
+    bridge: Bridge,
+    desired: Desired,
+    gains: Gains,
+    case: Case,
+    *,
+    rate: float,
+    timeout: float,
+    clock_start_ns: int,
+    node_alive: Callable[[], bool] = lambda: True,
+    progress: Progress | None = None,
+    say: Callable[[str], None] = print,
+) -> CaseResult:
     """Run `case` for the trajectory's duration from its initial state; the sim clock starts at `clock_start_ns`."""
     dt = 1.0 / rate
     n_steps = int(round(desired.duration * rate))
@@ -114,14 +125,14 @@ def run_case(robot: SimRobot, bridge: Bridge, desired: Desired, gains: Gains, ca
             if time.monotonic() - due > dt:
                 result.overruns += 1
         q, qd = robot.state()
+        if feed is not None and not free:
+            bridge.publish_desired(stamp, q_d[k], qd_d[k], qdd_d[k])  # first: the node's round trip starts now
+        bridge.publish_measured(stamp, q, qd, tau)  # effort: the τ applied over the step that ended at t_k
         if feed is None:
             ff = np.zeros(n)
-            bridge.publish_measured(stamp, q, qd, tau)
         elif free:
             ff = feed.command(stamp if stamped else None, due, float(t[k]), late_ok=True)
         else:
-            bridge.publish_desired(stamp, q_d[k], qd_d[k], qdd_d[k])
-            bridge.publish_measured(stamp, q, qd, tau)
             waiting_since, alive = time.monotonic(), node_alive()
             if not bridge.spin_until(lambda: feed.ready(stamp), timeout if alive else 0.0, slice_s=timeout):
                 feed.counts.timeouts += 1
@@ -131,10 +142,8 @@ def run_case(robot: SimRobot, bridge: Bridge, desired: Desired, gains: Gains, ca
         result.clamped_steps += clamped
         robot.step(tau)
         q_log[k], ff_log[k], tau_log[k] = q, ff, tau
-        if free:
-            bridge.publish_measured(stamp, q, qd, tau)
-            if feed is not None:
-                bridge.publish_desired(int(stamps[k + 1]), q_d[k + 1], qd_d[k + 1], qdd_d[k + 1])
+        if free and feed is not None:  # one step ahead: its answer is due at the next step
+            bridge.publish_desired(int(stamps[k + 1]), q_d[k + 1], qd_d[k + 1], qdd_d[k + 1])
         if progress is not None and (k % PROGRESS_EVERY == 0 or k + 1 == n_steps):
             progress(case, k + 1, n_steps, feed.counts if feed else result.counts)
     result.wall_time = time.monotonic() - start
@@ -147,8 +156,15 @@ def run_case(robot: SimRobot, bridge: Bridge, desired: Desired, gains: Gains, ca
     return result
 
 
-def _handshake(bridge: Bridge, feed: Feedforward, topic: str, stamp: int, stamped: bool,
-               first: tuple[Array, Array, Array], node_alive: Callable[[], bool]) -> None:
+def _handshake(
+    bridge: Bridge,
+    feed: Feedforward,
+    topic: str,
+    stamp: int,
+    stamped: bool,
+    first: tuple[Array, Array, Array],
+    node_alive: Callable[[], bool],
+) -> None:
     """Send the first desired state until its answer is back: the node is up, matched both ways, and computing."""
     key = stamp if stamped else None
     end = time.monotonic() + CONNECT_TIMEOUT

@@ -64,7 +64,10 @@ def _inertial(parent: ET.Element, mass: float, com: Matrix, inertia: Matrix) -> 
     """<inertial> with MuJoCo's fullinertia order (ixx iyy izz ixy ixz iyz), about the centre of mass."""
     I = inertia
     ET.SubElement(
-        parent, "inertial", pos=_numbers(com), mass=repr(float(mass)),
+        parent,
+        "inertial",
+        pos=_numbers(com),
+        mass=repr(float(mass)),
         fullinertia=_numbers([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]),
     )
 
@@ -89,8 +92,17 @@ def export_mjcf(model: RobotModel, *, timestep: float = 1e-3) -> str:
         element = ET.SubElement(parent, "body", name=body_name(joint.name))
         _place(element, previous_after @ joint.before)
         kind = "hinge" if joint.kind_name == "revolute" else "slide"
-        ET.SubElement(element, "joint", name=joint.name, type=kind, axis=_numbers(joint.axis), pos="0 0 0",
-                      limited="false", damping="0", armature="0")
+        ET.SubElement(
+            element,
+            "joint",
+            name=joint.name,
+            type=kind,
+            axis=_numbers(joint.axis),
+            pos="0 0 0",
+            limited="false",
+            damping="0",
+            armature="0",
+        )
         R, p = joint.after[:3, :3], joint.after[:3, 3]
         mass, com, inertia = body.mass, R @ body.com + p, R @ body.inertia @ R.T
         if mass < MIN_MASS:

@@ -24,8 +24,10 @@ def error_table(results: Sequence[CaseResult], joint_names: Sequence[str]) -> st
     """Per joint and case the RMS and max of q_d − q (rad); then all joints' RMS, its ratio to PD alone's (and to
     PD + gravity's, when both ran), and how each step's feedforward came."""
     width = max(26, *(len(j) + 2 for j in joint_names))
-    lines = [f"{'tracking error q_d − q (rad)':<{width}}" + "".join(_cell(r.case.label) for r in results),
-             f"{'  RMS / max':<{width}}" + "".join(_cell("") for _ in results)]
+    lines = [
+        f"{'tracking error q_d − q (rad)':<{width}}" + "".join(_cell(r.case.label) for r in results),
+        f"{'  RMS / max':<{width}}" + "".join(_cell("") for _ in results),
+    ]
     rms, peak = [r.rms() for r in results], [r.max_abs() for r in results]
     for k, name in enumerate(joint_names):
         lines.append(f"{'  ' + name:<{width}}" + "".join(_cell(f"{a[k]:.2e} / {b[k]:.2e}") for a, b in zip(rms, peak)))
@@ -53,8 +55,8 @@ def legend(results: Sequence[CaseResult]) -> list[str]:
     width = max(len(r.case.label) for r in results)
     for r in results:
         what = describe_case(r.case)
-        if r.case.mismatch:
-            what += f"; the simulated robot: {r.robot.split('mismatch: ')[-1]}"
+        if r.case.mismatch is not None:
+            what += f"; the simulated robot: {r.case.mismatch.describe()}"
         out.append(f"    {r.case.label:<{width}}  {what}")
     for r in results:
         c, notes = r.counts, []
@@ -130,12 +132,21 @@ class TerminalProgress:
         self.tty = out.isatty()
         self._next = 0.0
 
+    def say(self, text: str) -> None:
+        """A line of its own, over the progress line if one is showing."""
+        self.out.write(f"\r\x1b[K{text}\n" if self.tty else f"{text}\n")
+        self.out.flush()
+
     def __call__(self, case: Case, step: int, steps: int, counts: FeedforwardCounts) -> None:
         now = time.monotonic()
         if not self.tty or (now < self._next and step < steps):
             return
         self._next = now + 0.1
-        feed = f"   feedforward on time {counts.on_time}, held {counts.held}, zero {counts.zeroed}" if case.feedforward else ""
+        feed = (
+            f"   feedforward on time {counts.on_time}, held {counts.held}, zero {counts.zeroed}"
+            if case.feedforward
+            else ""
+        )
         self.out.write(f"\r  [{case.name}] t = {step / self.rate:5.2f} / {steps / self.rate:.2f} s{feed}\x1b[K")
         if step == steps:
             self.out.write("\n")

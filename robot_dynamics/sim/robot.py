@@ -20,10 +20,18 @@ from robot_dynamics.model import RobotModel
 from robot_dynamics.sim import mjcf
 
 Vector = NDArray[np.float64]
-INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
-_OFF = (mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_LIMIT | mujoco.mjtDisableBit.mjDSBL_SPRING
-        | mujoco.mjtDisableBit.mjDSBL_DAMPER | mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+_OFF = (
+    mujoco.mjtDisableBit.mjDSBL_CONTACT
+    | mujoco.mjtDisableBit.mjDSBL_LIMIT
+    | mujoco.mjtDisableBit.mjDSBL_SPRING
+    | mujoco.mjtDisableBit.mjDSBL_DAMPER
+    | mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS
+)
 
 
 @dataclass(frozen=True)
@@ -66,8 +74,18 @@ class Mismatch:
 class SimRobot:
     """A compiled MuJoCo model and its data, addressed in the RobotModel's joint order."""
 
-    def __init__(self, spec: mujoco.MjSpec, model: RobotModel, tip_body: str, *, source: str, kind: str,
-                 timestep: float = 1e-3, integrator: str = "euler", mismatch: Mismatch = Mismatch()) -> None:
+    def __init__(
+        self,
+        spec: mujoco.MjSpec,
+        model: RobotModel,
+        tip_body: str,
+        *,
+        source: str,
+        kind: str,
+        timestep: float = 1e-3,
+        integrator: str = "euler",
+        mismatch: Mismatch = Mismatch(),
+    ) -> None:
         if integrator not in INTEGRATORS:
             raise ModelError(f"unknown integrator {integrator!r}: use one of {', '.join(INTEGRATORS)}")
         if mismatch.payload is not None:
@@ -170,7 +188,9 @@ def build_robot(model: RobotModel, model_path: str | Path, *, source: str = "aut
         source = "urdf" if is_urdf else "mjcf"
     if source == "urdf":
         if not is_urdf:
-            raise ModelError("a DH file has no URDF: simulate its MJCF export (--sim-model mjcf)", source=str(model_path))
+            raise ModelError(
+                "a DH file has no URDF: simulate its MJCF export (--sim-model mjcf)", source=str(model_path)
+            )
         return SimRobot.from_urdf(model_path, model, **options)
     if source != "mjcf":
         raise ModelError(f"unknown simulation model source {source!r}: use urdf, mjcf or auto")

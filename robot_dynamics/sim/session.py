@@ -29,17 +29,22 @@ CASES = {
     "pd": Case("pd", "PD alone", None),
     "gravity": Case("gravity", "PD + gravity", "gravity"),
     "full": Case("full", "PD + feedforward", "torques"),
-    "mismatch": Case("mismatch", "PD + ff, mismatch", "torques", mismatch=True),
+    "mismatch": Case("mismatch", "PD + ff, mismatch", "torques", mismatch=Mismatch(mass_scale=1.1)),
 }
 DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / "config" / "two_link_arm_node.yaml"
 CLOCK_GAP = 1.0  # s of sim time between cases, so no answer of one case can carry a stamp of the next
 
 
-def case(name: str, mode: str = "lockstep") -> Case:
-    """A named case in a timing mode; free-running takes the full feedforward as a forward controller does."""
+def case(name: str, mode: str = "lockstep", mismatch: Mismatch | None = None) -> Case:
+    """A named case in a timing mode; free-running takes the full feedforward as a forward controller does.
+    `mismatch` replaces the mismatch case's default (every link's mass and inertia × 1.1)."""
     if name not in CASES:
         raise ModelError(f"unknown case {name!r}: choose from {', '.join(CASES)}")
     c = CASES[name]
+    if mismatch is not None and c.mismatch is not None:
+        if not (np.isfinite(mismatch.mass_scale) and mismatch.mass_scale > 0):
+            raise ModelError(f"the mass scale must be > 0, got {mismatch.mass_scale:g}")
+        c = replace(c, mismatch=mismatch)
     if mode == "free":
         c = replace(c, mode="free", feedforward="commands" if c.feedforward == "torques" else c.feedforward)
     elif mode != "lockstep":
@@ -68,7 +73,6 @@ class SimConfig:
     duration: float = 2.0
     rate: float = 1000.0
     gains: GainChoice = GainChoice()
-    mismatch: Mismatch = Mismatch(mass_scale=1.1)
     trajectory: Path | None = None  # a bag; None: the built-in trajectory
     trajectory_topic: str | None = None
     timeout: float = 0.25
@@ -83,7 +87,7 @@ class Prepared:
 
     config: SimConfig
     model: RobotModel
-    robots: dict[bool, SimRobot]  # mismatch? → simulated robot
+    robots: dict[Mismatch | None, SimRobot]  # a case's mismatch → its simulated robot (None: the matched one)
     desired: Desired
     gains: Gains
 
@@ -104,14 +108,15 @@ def prepare(config: SimConfig) -> Prepared:
             raise ModelError(f"--{name} must be a number > 0, got {value:g}")
     if not Path(c.node_params).is_file():
         raise ModelError(f"no such node parameter file: {c.node_params}")
-    if not (np.isfinite(c.mismatch.mass_scale) and c.mismatch.mass_scale > 0):
-        raise ModelError(f"the mass scale must be > 0, got {c.mismatch.mass_scale:g}")
     is_urdf = Path(c.model_path).suffix.lower() not in (".yaml", ".yml")
-    model = load_model(c.model_path, base_link=c.base_link if is_urdf else None, tip_link=c.tip_link if is_urdf else None)
+    model = load_model(
+        c.model_path, base_link=c.base_link if is_urdf else None, tip_link=c.tip_link if is_urdf else None
+    )
     options = dict(source=c.sim_model, timestep=1.0 / c.rate, integrator=c.integrator)
-    robots = {False: build_robot(model, c.model_path, **options)}  # type: ignore[arg-type]
-    if any(k.mismatch for k in c.cases):
-        robots[True] = build_robot(model, c.model_path, mismatch=c.mismatch, **options)  # type: ignore[arg-type]
+    robots: dict[Mismatch | None, SimRobot] = {None: build_robot(model, c.model_path, **options)}  # type: ignore[arg-type]
+    for k in c.cases:
+        if k.mismatch is not None and k.mismatch not in robots:
+            robots[k.mismatch] = build_robot(model, c.model_path, mismatch=k.mismatch, **options)  # type: ignore[arg-type]
     if c.trajectory is None:
         desired = builtin(model.dof, c.duration)
     else:
@@ -128,8 +133,10 @@ def prepare(config: SimConfig) -> Prepared:
 
 
 # The node is exec'd by a small Python trampoline that first asks the kernel to SIGTERM it when its parent dies.
-_DIE_WITH_PARENT = ("import ctypes, os, signal, sys; ctypes.CDLL(None).prctl(1, signal.SIGTERM); "
-                    "os.getppid() == int(sys.argv[1]) or sys.exit(0); os.execvp(sys.argv[2], sys.argv[2:])")
+_DIE_WITH_PARENT = (
+    "import ctypes, os, signal, sys; ctypes.CDLL(None).prctl(1, signal.SIGTERM); "
+    "os.getppid() == int(sys.argv[1]) or sys.exit(0); os.execvp(sys.argv[2], sys.argv[2:])"
+)
 
 
 def node_command(arguments: Sequence[str]) -> list[str]:
@@ -139,8 +146,14 @@ def node_command(arguments: Sequence[str]) -> list[str]:
     return [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *node_executable(), "--ros-args", *arguments]
 
 
-def run(prepared: Prepared, env: Mapping[str, str], log_dir: Path, *, progress: Progress | None = None,
-        say: Callable[[str], None] = print) -> list[CaseResult]:
+def run(
+    prepared: Prepared,
+    env: Mapping[str, str],
+    log_dir: Path,
+    *,
+    progress: Progress | None = None,
+    say: Callable[[str], None] = print,
+) -> list[CaseResult]:
     """Start the node (unless told it runs already), run every case, stop the node: the results, case by case."""
     from robot_dynamics.ros.processes import ManagedProcess
 
@@ -148,7 +161,9 @@ def run(prepared: Prepared, env: Mapping[str, str], log_dir: Path, *, progress: 
     needs_node = any(k.feedforward for k in c.cases)
     node = None
     if needs_node and c.start_node:
-        node = ManagedProcess(node_command(prepared.node_arguments()), env, Path(log_dir) / "sim_inverse_dynamics_node.log")
+        node = ManagedProcess(
+            node_command(prepared.node_arguments()), env, Path(log_dir) / "sim_inverse_dynamics_node.log"
+        )
     bridge = None
     results: list[CaseResult] = []
     try:
@@ -158,9 +173,19 @@ def run(prepared: Prepared, env: Mapping[str, str], log_dir: Path, *, progress: 
         alive = (lambda: node.running()) if node is not None else (lambda: True)
         clock = NS  # sim time starts at 1 s: a zero stamp means "unset" to ROS tools
         for k in c.cases:
-            result = run_case(prepared.robots[k.mismatch], bridge, prepared.desired, prepared.gains, k,
-                              rate=c.rate, timeout=c.timeout, clock_start_ns=clock, node_alive=alive,
-                              progress=progress, say=say)
+            result = run_case(
+                prepared.robots[k.mismatch],
+                bridge,
+                prepared.desired,
+                prepared.gains,
+                k,
+                rate=c.rate,
+                timeout=c.timeout,
+                clock_start_ns=clock,
+                node_alive=alive,
+                progress=progress,
+                say=say,
+            )
             results.append(result)
             clock += int(round((prepared.desired.duration + CLOCK_GAP) * NS))
             if node is not None and not node.running() and k.feedforward:

@@ -52,8 +52,9 @@ def builtin(dof: int, duration: float) -> Desired:
     return Desired(f"the built-in smooth trajectory, {duration:g} s", duration, sine=SineTrajectory.default(dof))
 
 
-def from_bag(path: str | Path, joint_names: Sequence[str], topic: str | None = None,
-             duration: float | None = None) -> Desired:
+def from_bag(
+    path: str | Path, joint_names: Sequence[str], topic: str | None = None, duration: float | None = None
+) -> Desired:
     """The JointStates of `topic` in a bag (the only sensor_msgs/JointState topic when not given)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -67,12 +68,16 @@ def from_bag(path: str | Path, joint_names: Sequence[str], topic: str | None = N
             joint_topics = sorted({c.topic for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"})
             if topic is None:
                 if len(joint_topics) != 1:
-                    raise ModelError(f"choose the trajectory's topic with --trajectory-topic: the bag's JointState "
-                                     f"topics are {', '.join(joint_topics) or 'none'}", source=str(bag))
+                    raise ModelError(
+                        f"choose the trajectory's topic with --trajectory-topic: the bag's JointState "
+                        f"topics are {', '.join(joint_topics) or 'none'}",
+                        source=str(bag),
+                    )
                 topic = joint_topics[0]
             if topic not in joint_topics:
-                raise ModelError(f"no JointState topic {topic}; the bag has {', '.join(joint_topics) or 'none'}",
-                                 source=str(bag))
+                raise ModelError(
+                    f"no JointState topic {topic}; the bag has {', '.join(joint_topics) or 'none'}", source=str(bag)
+                )
             connections = [c for c in reader.connections if c.topic == topic]
             for connection, logged, raw in reader.messages(connections=connections):
                 msg = reader.deserialize(raw, connection.msgtype)
@@ -84,7 +89,9 @@ def from_bag(path: str | Path, joint_names: Sequence[str], topic: str | None = N
     except Exception as exc:  # rosbags raises its own types for every kind of broken bag
         raise ModelError(f"cannot read the bag: {' '.join(str(exc).split())}", source=str(bag)) from None
     if len(rows) < 2:
-        raise ModelError(f"{topic} has {len(rows)} JointState message(s): a trajectory needs at least 2", source=str(bag))
+        raise ModelError(
+            f"{topic} has {len(rows)} JointState message(s): a trajectory needs at least 2", source=str(bag)
+        )
     t = (np.array(times, dtype=np.int64) - times[0]) / NS
     if np.any(np.diff(t) <= 0):
         raise ModelError(f"{topic}'s stamps do not increase", source=str(bag))
