@@ -1,5 +1,8 @@
 """The simulated robot is the node's model: MuJoCo's mj_inverse equals RobotModel.inverse_dynamics's total
-(contacts, joint limits and passive forces off), for the MJCF export (DH files) and MuJoCo's own URDF reading."""
+(contacts, joint limits and passive forces off), for the MJCF export (DH files) and MuJoCo's own URDF reading.
+
+The export gives MuJoCo each inertia in principal axes and agrees to rounding; from a URDF, MuJoCo diagonalises the
+full tensors itself, which it does to ~1e-9 kg·m², hence 1e-8 relative there."""
 
 from __future__ import annotations
 
@@ -14,7 +17,8 @@ pytest.importorskip("mujoco")  # the simulation's one dependency (requirements.t
 import robot_dynamics  # noqa: E402
 from robot_dynamics.errors import ModelError  # noqa: E402
 from robot_dynamics.sim import mjcf  # noqa: E402
-from robot_dynamics.sim.robot import Mismatch, Payload, build_robot  # noqa: E402
+from robot_dynamics.sim.robot import Mismatch, Payload, SimRobot, build_robot  # noqa: E402
+from chains import random_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TWO_LINK = ROOT / "config" / "two_link_arm.yaml"
@@ -33,13 +37,16 @@ def states(dof: int, count: int = 25, seed: int = 3) -> np.ndarray:
     return np.random.default_rng(seed).normal(size=(count, 3, dof)) * np.array([1.5, 2.0, 5.0])[None, :, None]
 
 
-def assert_same_dynamics(model: robot_dynamics.RobotModel, robot) -> None:
+EXPORT, URDF = 1e-12, 1e-8  # relative to the largest torque
+
+
+def assert_same_dynamics(model: robot_dynamics.RobotModel, robot, rtol: float = EXPORT) -> None:
     samples = states(model.dof)
     ours = np.array([model.inverse_dynamics(*s).total for s in samples])
     theirs = np.array([robot.inverse(*s) for s in samples])
     scale = float(np.max(np.abs(ours)))
     assert scale > 1.0  # the states exercise every term
-    assert np.max(np.abs(theirs - ours)) <= 1e-8 * scale
+    assert np.max(np.abs(theirs - ours)) <= rtol * scale
 
 
 @pytest.mark.parametrize("path", [TWO_LINK, PUMA], ids=["two_link_arm", "puma560"])
@@ -56,6 +63,18 @@ def test_panda_from_its_urdf_and_from_the_export(source: str) -> None:
     model = robot_dynamics.load_model(path, tip_link="panda_hand")
     robot = build_robot(model, path, source=source)
     assert robot.joint_names == [f"panda_joint{k}" for k in range(1, 8)] and robot.mj.nv == 7  # fingers locked
+    assert_same_dynamics(model, robot, URDF if source == "urdf" else EXPORT)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_mjcf_export_of_random_chains_revolute_and_prismatic(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    model = random_model(rng, dof=1 + seed, prismatic_share=0.4)  # random axes, joint frames, full inertias, tip
+    assert_same_dynamics(model, SimRobot.from_model(model))
+    payload = Payload(0.7, (0.05, -0.02, 0.1))  # at the random tip frame
+    ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
+    robot = SimRobot.from_model(model, mismatch=Mismatch(payload))
+    model.set_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
     assert_same_dynamics(model, robot)
 
 
@@ -72,7 +91,7 @@ def test_the_sims_payload_sits_where_the_models_would(which: str) -> None:
     model = robot_dynamics.load_model(path, tip_link=tip)
     ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
     model.set_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
-    assert_same_dynamics(model, robot)
+    assert_same_dynamics(model, robot, URDF if which == "panda" else EXPORT)
 
 
 def test_mass_scale_scales_every_torque_but_gravity_free_of_it() -> None:

@@ -3,8 +3,8 @@
 Export. Joint k moves link k by A_k(q) = before_k · exp(Q_k q) · after_k (model.py). MuJoCo rotates a body's frame
 about its joint, so MJCF body k is the frame *between* before_k and after_k: it sits at after_{k-1} · before_k in
 its parent, carries a hinge (revolute) or slide (prismatic) joint along the model's axis through its origin, and
-holds link k's rigid body moved into it by after_k (c' = R c + p, I' = R I Rᵀ). Masses, centres of mass and full
-inertia tensors are the model's own, so DH files (the lecture's two-link arm) simulate as well as URDF chains.
+holds link k's rigid body moved into it by after_k (c' = R c + p, I' = R I Rᵀ), in principal axes. Masses, centres
+of mass and inertia tensors are the model's own, so DH files (the lecture's two-link arm) simulate as URDFs do.
 
 URDF. MuJoCo compiles a URDF once its <visual>/<collision> elements (meshes it cannot find) are gone. Joints off
 the base → tip chain are made fixed at 0, as the project locks them, and static bodies are not fused (MuJoCo's
@@ -61,14 +61,18 @@ def _place(element: ET.Element, T: Matrix) -> None:
 
 
 def _inertial(parent: ET.Element, mass: float, com: Matrix, inertia: Matrix) -> None:
-    """<inertial> with MuJoCo's fullinertia order (ixx iyy izz ixy ixz iyz), about the centre of mass."""
-    I = inertia
+    """<inertial> about the centre of mass, in principal axes: I = V diag(λ) Vᵀ diagonalised here, since MuJoCo's
+    own diagonalisation of a fullinertia is good to ~1e-9 kg·m² only (torques off by ~1e-8 relative)."""
+    moments, V = np.linalg.eigh(0.5 * (inertia + inertia.T))
+    if np.linalg.det(V) < 0:
+        V[:, 0] = -V[:, 0]  # a rotation, not a reflection
     ET.SubElement(
         parent,
         "inertial",
         pos=_numbers(com),
+        quat=_numbers(quaternion(V)),
         mass=repr(float(mass)),
-        fullinertia=_numbers([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]),
+        diaginertia=_numbers(np.maximum(moments, 0.0)),
     )
 
 
