@@ -20,16 +20,21 @@ def write_bag(path: Path, topics: dict[str, list[tuple[int, list[str], np.ndarra
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_JAZZY)
-    JointState, Header, Time = (ts.types[k] for k in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
-                                                      "builtin_interfaces/msg/Time"))
+    JointState, Header, Time = (
+        ts.types[k] for k in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+    )
     with Writer(path, version=9) as writer:
         for topic, rows in topics.items():
             connection = writer.add_connection(topic, "sensor_msgs/msg/JointState", typestore=ts)
             for stamp, names, q, qd, qdd in rows:
                 sec, nanosec = divmod(stamp, 1_000_000_000)
-                msg = JointState(header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=""), name=names,
-                                 position=np.asarray(q, float), velocity=np.asarray(qd, float),
-                                 effort=np.asarray(qdd, float))
+                msg = JointState(
+                    header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=""),
+                    name=names,
+                    position=np.asarray(q, float),
+                    velocity=np.asarray(qd, float),
+                    effort=np.asarray(qdd, float),
+                )
                 writer.write(connection, stamp, bytes(ts.serialize_cdr(msg, JointState.__msgtype__)))
     return path
 
@@ -41,8 +46,15 @@ def sampled(rate: float = 200.0, duration: float = 1.0, with_effort: bool = True
     rows = []
     for k, tk in enumerate(t):  # names shuffled, an extra joint: matched by name as the node does
         names = ["gripper", "joint2", "joint1"]
-        rows.append((T0 + int(round(tk * 1e9)), names, [0.0, q[k, 1], q[k, 0]], [0.0, qd[k, 1], qd[k, 0]],
-                     [0.0, qdd[k, 1], qdd[k, 0]] if with_effort else []))
+        rows.append(
+            (
+                T0 + int(round(tk * 1e9)),
+                names,
+                [0.0, q[k, 1], q[k, 0]],
+                [0.0, qd[k, 1], qd[k, 0]],
+                [0.0, qdd[k, 1], qdd[k, 0]] if with_effort else [],
+            )
+        )
     return reference, rows
 
 
