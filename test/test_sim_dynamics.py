@@ -75,7 +75,7 @@ def test_mjcf_export_of_random_chains_revolute_and_prismatic(seed: int) -> None:
     payload = Payload(0.7, (0.05, -0.02, 0.1))  # at the random tip frame
     ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
     robot = SimRobot.from_model(model, mismatch=Mismatch(payload))
-    model.set_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
+    model = model.with_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
     assert_same_dynamics(model, robot)
 
 
@@ -91,7 +91,7 @@ def test_the_sims_payload_sits_where_the_models_would(which: str) -> None:
     robot = build_robot(robot_dynamics.load_model(path, tip_link=tip), path, mismatch=Mismatch(payload))
     model = robot_dynamics.load_model(path, tip_link=tip)
     ixx, iyy, izz, ixy, ixz, iyz = payload.inertia
-    model.set_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
+    model = model.with_payload(payload.mass, payload.com, [ixx, ixy, ixz, iyy, iyz, izz])
     assert_same_dynamics(model, robot, URDF if which == "panda" else EXPORT)
 
 
