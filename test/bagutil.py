@@ -75,7 +75,7 @@ def jointstate_cdr(ts: Any, s: State) -> bytes:
 
 
 def big_endian(data: bytes, msgtype: str = "sensor_msgs/msg/JointState") -> bytes:
-    """The same message as big-endian CDR (which rclpy reads and robot_dynamics' own reader leaves to it)."""
+    """The same message as big-endian CDR (rclpy and robot_dynamics' reader both read it)."""
     ts = typestore()
     return bytes(ts.serialize_cdr(ts.deserialize_cdr(data, msgtype), msgtype, little_endian=False))
 

@@ -12,7 +12,7 @@ from bagutil import PANDA_JOINTS, State, big_endian, jointstate_cdr, typestore
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from robot_dynamics.cdr import CdrError, CdrNotRead
+from robot_dynamics.cdr import CdrError
 from robot_dynamics.cdr.decode import (
     MAX_BULK_LAYOUTS,
     JointStateReader,
@@ -67,8 +67,8 @@ def test_a_corrupt_count_is_an_error_not_an_allocation():
     [
         (lambda raw: raw[:10], CdrError, "shorter than the encapsulation header"),
         (lambda raw: raw[:-9], CdrError, "truncated"),
-        (lambda raw: b"\x00\x03" + raw[2:], CdrNotRead, r"not little-endian CDR \(encapsulation 0003\)"),
-        (big_endian, CdrNotRead, "not little-endian"),
+        (lambda raw: b"\x00\x03" + raw[2:], CdrError, r"encapsulation 0003 is not plain CDR"),
+        (lambda raw: b"\x00\x11" + raw[2:], CdrError, r"encapsulation 0011 is not plain CDR"),  # XCDR2
     ],
 )
 def test_bytes_that_are_not_a_jointstate_say_why(mangle, error, needle):
@@ -77,12 +77,12 @@ def test_bytes_that_are_not_a_jointstate_say_why(mangle, error, needle):
         parse_layout(mangle(raw))
 
 
-def test_a_name_that_is_not_utf8_is_left_to_rclpy_and_an_inner_nul_ends_it():
+def test_a_name_that_is_not_utf8_and_an_inner_nul_are_read_as_rclpy_reads_them():
     raw = bytes(serialize_message(state_msg(["joint1", "joint2"], [0.3, -0.7], [1.1, -0.4])))
     not_utf8 = bytearray(raw)
     not_utf8[not_utf8.find(b"joint1")] = 0xFF
-    with pytest.raises(CdrNotRead, match=r"name\[0\]: not UTF-8"):
-        parse_layout(bytes(not_utf8))
+    assert parse_layout(bytes(not_utf8)).names == tuple(deserialize_message(bytes(not_utf8), JointState).name)
+    assert parse_layout(bytes(not_utf8)).names[0] == "\ufffdoint1"
     with_nul = bytearray(raw)
     at = with_nul.find(b"joint2")
     with_nul[at + 4] = 0  # "join\02": rclpy (C) reads "join"
@@ -113,8 +113,10 @@ def test_the_reader_keeps_a_layout_but_never_trusts_it_blindly():
     assert got.velocity.tolist() == ref.velocity.tolist() == [4.0, 5.0, 6.0]
     with pytest.raises(CdrError, match="truncated"):
         reader.read(bytes(raw[:-9]))
-    with pytest.raises(CdrNotRead, match="not little-endian"):
-        reader.read(big_endian(bytes(raw)))
+    swapped = reader.read(big_endian(bytes(raw)))  # big-endian CDR: the same values, native floats
+    assert swapped.names == tuple(names) and swapped.stamp_ns == 3 * NS + 9 and swapped.effort.dtype == np.float64
+    assert swapped.position.tolist() == [1.0, 2.0, 3.0] and swapped.effort.tolist() == [7.0, 8.0, 9.0]
+    assert reader.read(bytes(raw)).velocity.tolist() == [4.0, 5.0, 6.0]  # and back
 
 
 def test_the_reader_and_decode_jointstate_read_what_rclpy_reads():
@@ -156,10 +158,10 @@ def test_bulk_decoding_groups_layouts_and_reports_bad_messages_without_raising()
     a = [jointstate_cdr(ts, State(i, ["j1", "j2"], [i, 1.0], [2.0, 3.0])) for i in range(6)]
     swapped = jointstate_cdr(ts, State(100, ["j2", "j1"], [5.0, 6.0], [7.0, 8.0]))  # same size, other layout
     longer = jointstate_cdr(ts, State(200, ["j1", "j2", "j3"], [1, 2, 3], [4, 5, 6]))
-    datas = [*a[:3], swapped, a[3][:-5], longer, b"\x00\x00\x00\x00" + a[4][4:], b"\x00\x01", a[5]]
+    datas = [*a[:3], swapped, a[3][:-5], longer, b"\x00\x02\x00\x00" + a[4][4:], b"\x00\x01", a[5]]
     batch = decode_jointstates(datas)
     assert batch.count == 9 and set(batch.errors) == {4, 6, 7}
-    assert "truncated" in batch.errors[4] and "little-endian" in batch.errors[6] and "truncated" in batch.errors[7]
+    assert "truncated" in batch.errors[4] and "not plain CDR" in batch.errors[6] and "truncated" in batch.errors[7]
     by_names = {g.layout.names: g for g in batch.groups}
     assert by_names[("j1", "j2")].index.tolist() == [0, 1, 2, 8]
     assert by_names[("j1", "j2")].position[:, 0].tolist() == [0.0, 1.0, 2.0, 5.0]

@@ -1,5 +1,5 @@
 """robot_dynamics.feedforward without DDS: the checks, the differentiator, the pipeline against the core, clamping,
-the serialized path (the node's) with its rclpy fallback, and the batch path (the bag tools') against it.
+the serialized path (the node's, big-endian CDR too), and the batch path (the bag tools') against it.
 
 Inputs are rclpy JointStates serialized by rclpy; `deserialized_values` (rclpy's own deserializer) is the reference
 decoding that the pipeline's reader must agree with. test_ros_node.py runs the same code in the node over DDS.
@@ -66,8 +66,8 @@ def raw_of(msg) -> bytes:
 
 
 def evaluate(p: FeedforwardPipeline, msg, now_ns: int | None = None):
-    """The node's path: the message's CDR through the pipeline's reader, rclpy as the fallback."""
-    return p.evaluate_serialized(raw_of(msg), now_ns, deserialized_values)
+    """The node's path: the message's CDR through the pipeline's reader."""
+    return p.evaluate_serialized(raw_of(msg), now_ns)
 
 
 def differentiate(cutoff_hz: float = 50.0) -> PipelineSettings:
@@ -377,21 +377,21 @@ def test_the_reader_path_equals_rclpys_decoding_bit_for_bit(arm):
         assert_same(a, b)
 
 
-def test_the_serialized_path_falls_back_to_rclpy_and_rejects_what_neither_reads(arm):
+def test_the_serialized_path_reads_big_endian_and_rejects_what_is_no_jointstate(arm):
     raw = raw_of(state_msg(ARM_JOINTS, [0.3, -0.7], [1.1, -0.4], [0.5, 2.0]))
     p = FeedforwardPipeline(arm)
-    assert_same(p.evaluate_serialized(big_endian(raw), fallback=deserialized_values), p.evaluate_serialized(raw))
-    alone = p.evaluate_serialized(big_endian(raw))  # no fallback: the reader's reason
-    assert isinstance(alone, Rejection) and alone.reason == Reason.UNDECODABLE and "not little-endian" in alone.detail
+    assert_same(p.evaluate_serialized(big_endian(raw)), p.evaluate_serialized(raw))
+    xcdr2 = p.evaluate_serialized(b"\x00\x11" + raw[2:])
+    assert isinstance(xcdr2, Rejection) and xcdr2.reason == Reason.UNDECODABLE and "not plain CDR" in xcdr2.detail
     for garbage in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40, b"\x00\x00\x00\x00" + b"\xff" * 40):  # LE, then BE
-        r = p.evaluate_serialized(garbage, fallback=deserialized_values)
+        r = p.evaluate_serialized(garbage)
         assert isinstance(r, Rejection) and r.reason == Reason.UNDECODABLE
         assert r.detail.startswith(f"{len(garbage)} bytes that are not a sensor_msgs/JointState in CDR (")
         assert not re.search(r"\.(c|cpp):\d+", r.detail)  # no C/C++ source locations in the warning
 
 
 def test_the_serialized_path_reads_strings_as_rclpy_does(arm):
-    """A NUL inside a name ends it, and a name that is not UTF-8 is rclpy's to decode: the same verdict either way."""
+    """A NUL inside a name ends it, and a name that is not UTF-8 reads as in rclpy (U+FFFD): the same verdict either way."""
     p = FeedforwardPipeline(arm)
     raw = bytearray(raw_of(state_msg(ARM_JOINTS, [0.3, -0.7], [1.1, -0.4], [0.5, 2.0])))
     with_nul = bytearray(raw)
@@ -404,12 +404,12 @@ def test_the_serialized_path_reads_strings_as_rclpy_does(arm):
             reference = p.evaluate_one(deserialized_values(data))
         except CdrError as exc:  # rclpy cannot read it either: then it must be undecodable
             reference = exc
-        got = p.evaluate_serialized(data, fallback=deserialized_values)
+        got = p.evaluate_serialized(data)
         if isinstance(reference, CdrError):
             assert isinstance(got, Rejection) and got.reason == Reason.UNDECODABLE
         else:
             assert_same(got, reference)
-    r = p.evaluate_serialized(bytes(with_nul), fallback=deserialized_values)
+    r = p.evaluate_serialized(bytes(with_nul))
     assert isinstance(r, Rejection) and r.reason == Reason.MISSING_JOINT  # "join" is not a joint of the arm
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import re
 import signal
 import subprocess
@@ -168,6 +169,8 @@ class Wire:
         n_effort = len(self.boxes["effort"])
         bad_stamp = bad.header.stamp.sec * NS + bad.header.stamp.nanosec
         self.pub.publish(bad)
+        # Time for the node to take the bad input on its own: queued together, the good one would supersede it.
+        self.probe.spin_for(0.2)
         out = self.send(good)  # effort_commands arrive in order: the bad one's would have come first
         assert len(self.boxes["effort"]) == n_effort + 1, "the rejected input produced an effort command"
         assert self._by_stamp("torques", bad_stamp) is None
@@ -408,7 +411,8 @@ def test_messages_older_than_max_input_age(arm, arm_model, restore):
     assert "rejected a joint_states message: too_old" in arm.process.output()
 
 
-def test_diagnostics_count_rejections_by_reason(arm):
+def test_diagnostics_count_rejections_by_reason(arm, restore):
+    assert all(r.successful for r in arm.set(only_newest_input=False))  # a burst: every input taken on its own
     before = arm.diagnostics()
     cases = list(BAD_INPUTS)
     for case in cases:
@@ -420,6 +424,35 @@ def test_diagnostics_count_rejections_by_reason(arm):
         assert int(after[f"rejected: {reason}"]) - int(before[f"rejected: {reason}"]) == expected, reason
     assert int(after["rejected"]) - int(before["rejected"]) == len(cases)
     assert int(after["messages processed"]) - int(before["messages processed"]) == 1
+
+
+def test_after_a_stall_only_the_newest_waiting_input_is_computed_and_the_others_are_counted(arm, arm_model):
+    """The node is stopped (SIGSTOP) while five inputs are sent, then resumed: the backlog's newest input gets its
+    command (equal to the core's) and no older one does; the older ones are counted as superseded."""
+    names, q, qd, qdd = GOOD
+    before = arm.diagnostics()
+    n_effort = len(arm.boxes["effort"])
+    stamps = [arm.next_stamp() for _ in range(5)]
+    os.kill(arm.process.pid, signal.SIGSTOP)
+    try:
+        for k, stamp in enumerate(stamps):
+            arm.pub.publish(arm.state(names, [v + 0.01 * k for v in q], qd, qdd, stamp_ns=stamp))
+        arm.probe.spin_for(0.3)
+    finally:
+        os.kill(arm.process.pid, signal.SIGCONT)
+    arm.probe.spin_until(lambda: arm._by_stamp("torques", stamps[-1]) is not None, what="the newest input's outputs",
+                         process=arm.process)
+    arm.probe.spin_for(0.3)
+    answered = [s for s in stamps if arm._by_stamp("torques", s) is not None]
+    assert answered[-1] == stamps[-1] and len(answered) < len(stamps), answered
+    assert len(arm.boxes["effort"]) - n_effort == len(answered)
+    newest = arm._by_stamp("torques", stamps[-1])
+    q_last = [v + 0.04 for v in q]
+    expected = arm_model.inverse_dynamics(q_last, qd, qdd).total
+    assert np.allclose(newest.effort, expected, atol=TOL, rtol=0)
+    after = arm.diagnostics(received_at_least=int(before["messages received"]) + len(stamps))
+    superseded = int(after["rejected: superseded"]) - int(before.get("rejected: superseded", "0"))
+    assert superseded == len(stamps) - len(answered)
 
 
 def test_bytes_that_are_not_a_joint_state_are_rejected_as_undecodable(arm, arm_model):
@@ -531,7 +564,7 @@ def test_invalid_parameters_are_refused_and_change_nothing(arm, arm_model, resto
 
 
 def test_terms_decimation_publishes_the_terms_of_every_nth_input_and_every_effort_command(arm, arm_model, restore):
-    assert all(r.successful for r in arm.set(terms_decimation=3))
+    assert all(r.successful for r in arm.set(terms_decimation=3, only_newest_input=False))  # a burst of inputs
     try:
         names, q, qd, qdd = GOOD
         n_effort = len(arm.boxes["effort"])

@@ -57,25 +57,25 @@ class DecodedBatch:
     errors: dict[int, str]
 
 
-def _doubles(rows: Rows, slot: Slot) -> Array:
+def _doubles(rows: Rows, slot: Slot, order: str) -> Array:
     if slot.count == 0:
         return np.zeros((rows.shape[0], 0))
     # A copy of the byte columns first: rows are not 8-aligned, and the caller keeps the numbers past the batch.
-    return np.ascontiguousarray(rows[:, slot.offset : slot.stop]).view("<f8").astype(np.float64, copy=False)
+    return np.ascontiguousarray(rows[:, slot.offset : slot.stop]).view(order + "f8").astype(np.float64, copy=False)
 
 
-def stamps_ns(rows: Rows) -> NDArray[np.int64]:
+def stamps_ns(rows: Rows, order: str = "<") -> NDArray[np.int64]:
     """header.stamp of each row as int64 nanoseconds."""
     stamp = np.ascontiguousarray(rows[:, STAMP])
-    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
-    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+    sec = stamp[:, :4].copy().view(order + "i4")[:, 0].astype(np.int64)
+    nsec = stamp[:, 4:].copy().view(order + "u4")[:, 0].astype(np.int64)
     return sec * 1_000_000_000 + nsec
 
 
 def _group(rows: Rows, index: Index, layout: JointStateLayout) -> JointStateGroup:
     return JointStateGroup(
-        layout, index, stamps_ns(rows), _doubles(rows, layout.position), _doubles(rows, layout.velocity),
-        _doubles(rows, layout.effort),
+        layout, index, stamps_ns(rows, layout.order), _doubles(rows, layout.position, layout.order),
+        _doubles(rows, layout.velocity, layout.order), _doubles(rows, layout.effort, layout.order),
     )
 
 
@@ -189,8 +189,8 @@ class JointStateReader:
     """Serialized JointStates one at a time, for a live subscription: the layout of the last message is kept.
 
     A message with that layout costs a size check, a byte comparison and three array views, no message object
-    (the README's benchmarks compare it with rclpy's deserializer); another layout is parsed (and kept) instead. The arrays
-    returned are read-only views of `raw`, valid as long as it is.
+    (the README's benchmarks compare it with rclpy's deserializer); another layout is parsed (and kept) instead.
+    The arrays returned are read-only views of `raw` (copies for big-endian CDR), valid as long as it is.
     """
 
     def __init__(self) -> None:
@@ -198,23 +198,25 @@ class JointStateReader:
         self._prefix = b""  # the bytes from the frame_id to the position count: layout, and usually padding too
         self._counts: tuple[bytes, ...] = ()  # the velocity and effort counts, which come after the prefix
         self._fixed: tuple[tuple[int, int, bytes], ...] = ()
+        self._encapsulation = CDR_LE
+        self._stamp = _STAMP
+        self._f8 = _F8
 
     def read(self, raw: bytes) -> JointStateValues:
-        """The message's values; CdrError if `raw` is not a little-endian CDR JointState."""
+        """The message's values; CdrError if `raw` is not a plain CDR JointState."""
         layout = self._layout
         if layout is None or len(raw) != layout.size or not self._same_layout(raw, layout):
             layout = self._learn_layout(raw)
-        sec, nanosec = _STAMP.unpack_from(raw, STAMP.start)
-        p, v, e = layout.position, layout.velocity, layout.effort
-        return JointStateValues(
-            sec * 1_000_000_000 + nanosec, layout.frame_id, layout.names,
-            np.frombuffer(raw, _F8, p.count, p.offset), np.frombuffer(raw, _F8, v.count, v.offset),
-            np.frombuffer(raw, _F8, e.count, e.offset),
-        )  # fmt: skip
+        sec, nanosec = self._stamp.unpack_from(raw, STAMP.start)
+        p, v, e, f8 = layout.position, layout.velocity, layout.effort, self._f8
+        arrays = [np.frombuffer(raw, f8, s.count, s.offset) for s in (p, v, e)]
+        if f8 is not _F8:  # big-endian: native copies, so that nothing downstream sees a foreign dtype
+            arrays = [a.astype(np.float64) for a in arrays]
+        return JointStateValues(sec * 1_000_000_000 + nanosec, layout.frame_id, layout.names, *arrays)
 
     def _same_layout(self, raw: bytes, layout: JointStateLayout) -> bool:
         v, e = layout.velocity.count_at, layout.effort.count_at
-        if raw[STAMP.stop : layout.position.count_at + 4] == self._prefix and raw[:2] == CDR_LE:
+        if raw[STAMP.stop : layout.position.count_at + 4] == self._prefix and raw[:2] == self._encapsulation:
             return raw[v : v + 4] == self._counts[0] and raw[e : e + 4] == self._counts[1]
         # Padding bytes may differ (Fast DDS leaves them as they were): compare exactly the layout's bytes.
         return all(raw[a:b] == expected for a, b, expected in self._fixed)
@@ -225,6 +227,9 @@ class JointStateReader:
         self._prefix = raw[STAMP.stop : layout.position.count_at + 4]
         self._counts = tuple(raw[s.count_at : s.count_at + 4] for s in (layout.velocity, layout.effort))
         self._fixed = tuple((a, b, raw[a:b]) for a, b in layout.fixed)
+        self._encapsulation = bytes(raw[:2])
+        self._stamp = _STAMP if layout.order == "<" else struct.Struct(">iI")
+        self._f8 = _F8 if layout.order == "<" else np.dtype(">f8")
         return layout
 
 

@@ -8,17 +8,14 @@ from dataclasses import dataclass, field
 U32 = struct.Struct("<I")
 
 ENCAPSULATION_SIZE = 4
-CDR_LE = b"\x00\x01"  # representation identifier of little-endian plain CDR
+CDR_LE = b"\x00\x01"  # representation identifier of little-endian plain CDR (what this package writes)
+CDR_BE = b"\x00\x00"  # big-endian plain CDR: read too, as any DDS reader must
+BYTE_ORDER = {CDR_LE: "<", CDR_BE: ">"}
 STAMP = slice(4, 12)  # header.stamp: int32 sec, uint32 nanosec
 
 
 class CdrError(ValueError):
-    """Bytes that are not the expected message in little-endian CDR; the message says what is wrong."""
-
-
-class CdrNotRead(CdrError):
-    """Bytes that may well be a valid message this module does not read (big-endian or XCDR2, text that is not
-    UTF-8), as opposed to bytes that are no message at all: a general deserializer may still take them."""
+    """Bytes that are not the expected message in plain CDR; the message says what is wrong."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +54,7 @@ class JointStateLayout:
     position: Slot
     velocity: Slot
     effort: Slot
+    order: str  # struct/numpy byte order: '<' or '>'
     fixed: tuple[tuple[int, int], ...] = field(repr=False)
 
     @property
@@ -68,9 +66,10 @@ class JointStateLayout:
 class Cursor:
     """Reads CDR fields from `raw`, checking every bound; positions are absolute, alignment is CDR-relative."""
 
-    def __init__(self, raw: bytes | memoryview, pos: int = ENCAPSULATION_SIZE) -> None:
+    def __init__(self, raw: bytes | memoryview, pos: int = ENCAPSULATION_SIZE, order: str = "<") -> None:
         self.raw = raw
         self.pos = pos
+        self._u32 = U32 if order == "<" else struct.Struct(">I")
 
     def align(self, size: int) -> None:
         origin = self.pos - ENCAPSULATION_SIZE
@@ -83,7 +82,7 @@ class Cursor:
     def uint32(self, what: str) -> int:
         self.align(4)
         self.need(4, what)
-        (value,) = U32.unpack_from(self.raw, self.pos)
+        (value,) = self._u32.unpack_from(self.raw, self.pos)
         self.pos += 4
         return value
 
@@ -96,10 +95,8 @@ class Cursor:
         if data[-1] != 0:
             raise CdrError(f"{what}: the string is not NUL-terminated")
         self.pos += length
-        try:
-            return data[:-1].split(b"\0", 1)[0].decode("utf-8")  # an inner NUL ends the string, as in rclpy (C)
-        except UnicodeDecodeError as exc:
-            raise CdrNotRead(f"{what}: not UTF-8 ({exc.reason})") from None
+        # An inner NUL ends the string and bytes that are not UTF-8 become U+FFFD, as rclpy reads them.
+        return data[:-1].split(b"\0", 1)[0].decode("utf-8", errors="replace")
 
     def count(self, what: str, item_size: int) -> int:
         n = self.uint32(f"{what} count")
@@ -120,11 +117,14 @@ class Cursor:
         return slot
 
 
-def check_encapsulation(raw: bytes | memoryview) -> None:
+def check_encapsulation(raw: bytes | memoryview) -> str:
+    """The byte order of plain CDR ('<' or '>'); CdrError for anything else (XCDR2, parameter lists, garbage)."""
     if len(raw) < ENCAPSULATION_SIZE + 8:
         raise CdrError(f"truncated: {len(raw)} bytes is shorter than the encapsulation header and a stamp")
-    if bytes(raw[:2]) != CDR_LE:
-        raise CdrNotRead(f"not little-endian CDR (encapsulation {bytes(raw[:2]).hex()}); only 0001 is read here")
+    order = BYTE_ORDER.get(bytes(raw[:2]))
+    if order is None:
+        raise CdrError(f"encapsulation {bytes(raw[:2]).hex()} is not plain CDR (0000 or 0001, as ROS 2 Jazzy writes)")
+    return order
 
 
 def _merged(ranges: list[tuple[int, int]]) -> tuple[tuple[int, int], ...]:
@@ -140,8 +140,8 @@ def _merged(ranges: list[tuple[int, int]]) -> tuple[tuple[int, int], ...]:
 
 def parse_layout(raw: bytes | memoryview) -> JointStateLayout:
     """The layout of one serialized JointState; CdrError if the bytes are not one."""
-    check_encapsulation(raw)
-    cur = Cursor(raw, STAMP.stop)
+    order = check_encapsulation(raw)
+    cur = Cursor(raw, STAMP.stop, order)
     fixed = [(0, 2)]
     start = cur.pos
     frame_id = cur.string("header.frame_id")
@@ -159,6 +159,6 @@ def parse_layout(raw: bytes | memoryview) -> JointStateLayout:
         slot = cur.doubles(what)
         fixed.append((slot.count_at, slot.count_at + 4))
         slots.append(slot)
-    return JointStateLayout(len(raw), frame_id, tuple(names), *slots, fixed=_merged(fixed))
+    return JointStateLayout(len(raw), frame_id, tuple(names), *slots, order, fixed=_merged(fixed))
 
 

@@ -37,6 +37,7 @@ class Reason(str, Enum):
     TOO_OLD = "too_old"
     NON_FINITE_RESULT = "non_finite_result"
     UNDECODABLE = "undecodable"  # bytes that are not a JointState (a raw publisher's, or a bag's)
+    SUPERSEDED = "superseded"  # a newer input was already waiting (the node computes only the newest)
     INTERNAL_ERROR = "internal_error"
 
 

@@ -13,13 +13,13 @@ Nothing here imports ROS.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.cdr import CdrError, CdrNotRead
+from robot_dynamics.cdr import CdrError
 from robot_dynamics.cdr.decode import DecodedBatch, JointStateGroup, JointStateReader, JointStateValues
 from robot_dynamics.feedforward.acceleration import AccelerationSource, Differentiator
 from robot_dynamics.feedforward.checks import (
@@ -166,22 +166,11 @@ class FeedforwardPipeline:
         return self._settings.acceleration_source == AccelerationSource.MESSAGE
 
     # ------------------------------------------------------------------ one input
-    def evaluate_serialized(self, raw: bytes, now_ns: int | None = None,
-                            fallback: Callable[[bytes], JointStateValues] | None = None) -> Evaluation | Rejection:
-        """`evaluate_one` for a serialized JointState (a raw subscription's bytes).
-
-        Bytes the reader does not take but that may be a JointState (big-endian or XCDR2 CDR, names that are not
-        UTF-8) go to `fallback` (the node passes rclpy's deserializer), which raises CdrError if it cannot either.
-        """
+    def evaluate_serialized(self, raw: bytes, now_ns: int | None = None) -> Evaluation | Rejection:
+        """`evaluate_one` for a serialized JointState (a raw subscription's bytes); bytes that are not one are
+        rejected as undecodable, with the decoder's reason."""
         try:
             values = self._reader.read(raw)
-        except CdrNotRead as exc:
-            if fallback is None:
-                return undecodable(len(raw), str(exc))
-            try:
-                values = fallback(raw)
-            except CdrError as again:
-                return undecodable(len(raw), str(again))
         except CdrError as exc:
             return undecodable(len(raw), str(exc))
         return self.evaluate_one(values, now_ns)

@@ -3,7 +3,7 @@
 - `node`: `InverseDynamicsNode` and `main()` (the `inverse_dynamics_node` executable);
 - `parameters`: every parameter declared once, `configure(values)` (shared with `robot-dynamics process`);
 - `model_file`: where the model comes from (model_file, robot_description), package:// URIs;
-- `messages`: rclpy message adapters (the deserializer fallback, JointState ↔ arrays);
+- `messages`: rclpy message adapters (message classes, rclpy's deserializer as a reference, JointState ↔ arrays);
 - `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray;
 - `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests.
 

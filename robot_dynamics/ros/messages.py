@@ -1,5 +1,5 @@
-"""rclpy message adapters: the deserializer fallback for raw inputs, message classes for the output table, and
-JointState ↔ arrays for the tools and tests that publish desired states or read outputs back."""
+"""rclpy message adapters: message classes for the output table, rclpy's deserializer as arrays (the reference for
+the node's CDR reader), and JointState ↔ arrays for the tools and tests that publish states or read outputs back."""
 
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ MESSAGE_CLASSES = {JOINT_STATE: JointState, FLOAT64_MULTI_ARRAY: Float64MultiArr
 
 
 def deserialized_values(raw: bytes) -> JointStateValues:
-    """A serialized JointState through rclpy's own deserializer (CDR the fast reader does not take); CdrError if
-    rclpy cannot read it either."""
+    """A serialized JointState through rclpy's own deserializer, as arrays (the reference the node's CDR reader is
+    tested and benchmarked against); CdrError if rclpy cannot read it."""
     from rclpy.serialization import deserialize_message
 
     try:

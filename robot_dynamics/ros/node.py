@@ -52,7 +52,7 @@ from robot_dynamics.feedforward.outputs import (
 from robot_dynamics.feedforward.pipeline import Evaluation, FeedforwardPipeline
 from robot_dynamics.model import RobotModel
 from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, diagnostic_array
-from robot_dynamics.ros.messages import MESSAGE_CLASSES, deserialized_values, rcl_message
+from robot_dynamics.ros.messages import MESSAGE_CLASSES, rcl_message
 from robot_dynamics.ros.model_file import load_configured_model
 from robot_dynamics.ros.parameters import (
     DEFAULT_DEPTH,
@@ -176,9 +176,11 @@ class InverseDynamicsNode(Node):
         stats, pipeline = self.stats, self._pipeline
         assert pipeline is not None  # subscribed only once it exists
         stats.received()
+        if self.config.only_newest_input:
+            raw = self._newest(raw)
         try:
             now_ns = self.get_clock().now().nanoseconds if pipeline.settings.max_input_age > 0.0 else None
-            result = pipeline.evaluate_serialized(raw, now_ns, deserialized_values)
+            result = pipeline.evaluate_serialized(raw, now_ns)
             if isinstance(result, Rejection):
                 self._reject(result)
                 return
@@ -196,6 +198,23 @@ class InverseDynamicsNode(Node):
         except Exception as exc:  # noqa: BLE001 — one bad message must never take the node down
             self._reject(Rejection(Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
 
+    def _newest(self, raw: bytes) -> bytes:
+        """The newest waiting input (this one if none is waiting); the older ones are counted as superseded.
+
+        After an overload (a burst, a stalled process) the queue holds inputs whose feedforward is already late:
+        a controller is better served by the command for the newest state than by catching up on old ones.
+        """
+        newer = 0
+        subscription = self._joint_states
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(JointState, True)) is not None:
+                raw, newer = taken[0], newer + 1
+        if newer:
+            self.stats.received(newer)
+            self._reject(Rejection(Reason.SUPERSEDED, "a newer input was already waiting: only the newest of a "
+                                   "backlog is computed (only_newest_input)"), newer)
+        return raw
+
     def _publish_the_rest(self, result: Evaluation, pipeline: FeedforwardPipeline) -> None:
         """~/torques, the terms and the mass matrix, to topics with a matched subscriber only: the outputs are
         volatile, so a message no one is matched to is dropped by DDS anyway, and building it (D(q) included)
@@ -205,9 +224,9 @@ class InverseDynamicsNode(Node):
                 D = pipeline.mass_matrix(result) if output.quantity == "mass_matrix" else None
                 publisher.publish(self._encoder.one(output, result, D))
 
-    def _reject(self, rejection: Rejection) -> None:
-        self.stats.rejected(rejection)
-        held = self._throttle.allow(rejection.reason.value, time.monotonic_ns())
+    def _reject(self, rejection: Rejection, count: int = 1) -> None:
+        self.stats.rejected(rejection, count)
+        held = self._throttle.allow(rejection.reason.value, time.monotonic_ns(), count)
         if held is not None:
             more = f" ({held} more for this reason since the last warning)" if held else ""
             self.get_logger().warn(f"rejected a joint_states message: {rejection}{more}")
@@ -380,6 +399,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; 0 on a clean stop, 2 (and one line on stderr) for a bad model or parameter."""
     argv = list(sys.argv if argv is None else argv)
     stop = StopRequest().install()
+    # Every input's numbers and τ are checked for finiteness and rejected with a reason: numpy's overflow warnings
+    # would only be unthrottled stderr lines beside the node's own throttled ones.
+    np.seterr(all="ignore")
     try:
         parse_arguments(argv)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -162,6 +162,8 @@ DECLARATIONS = (
                 "are counted.", runtime=True),
     Declaration("max_input_age", "double", 0.0, "Reject inputs older than this by the node's clock, s (0: no limit).",
                 runtime=True, range=(0.0, 86400.0)),
+    Declaration("only_newest_input", "bool", True, "When several inputs are waiting, compute only the newest; the "
+                "others are rejected as superseded (no command for a stale state after an overload).", runtime=True),
     Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
                 "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000)),
 )
