@@ -25,8 +25,8 @@ ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares t
 QOS_PREFIX = "qos_overrides."
 WRENCH_FRAMES = ("tip", "base")
 EXECUTORS = ("events", "single_threaded")
-_TYPE_WORDS = {"string": "string", "bool": "bool", "integer": "integer", "double": "double (e.g. 1.0)",
-               "double_array": "list of numbers", "string_array": "list of strings"}
+_TYPE_WORDS = {"string": "a string", "bool": "a bool", "integer": "an integer", "double": "a double (e.g. 1.0)",
+               "double_array": "a list of numbers", "string_array": "a list of strings"}
 
 
 class ConfigError(ModelError):
@@ -91,7 +91,7 @@ class Declaration:
 
 def _typed(d: Declaration, value: Any) -> Any:
     hint = " (ROS 2 parameters are strictly typed: write 1.0, not 1)" if d.type in ("double", "double_array") else ""
-    wrong = ConfigError(f"parameter {d.name} must be a {_TYPE_WORDS[d.type]}, got {value!r}{hint}")
+    wrong = ConfigError(f"parameter {d.name} must be {_TYPE_WORDS[d.type]}, got {value!r}{hint}")
     if d.type == "bool":
         if not isinstance(value, bool):
             raise wrong
