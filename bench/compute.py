@@ -257,6 +257,11 @@ def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
     def ours_batch():
         return fast.inverse_dynamics(kernel, Q, Qd, Qdd)
 
+    block = np.empty((6, samples, model.dof))
+
+    def ours_batch_reused():  # the output block allocated once: what a chunked bag tool could do
+        return fast.inverse_dynamics(kernel, Q, Qd, Qdd, out=block)
+
     def ours_batch_serial():
         numba.set_num_threads(1)  # the batch call then takes its one-thread kernel
         try:
@@ -267,7 +272,10 @@ def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
     def ours_model_batch():
         return model.inverse_dynamics(Q, Qd, Qdd).total
 
-    methods = {"pin_loop": pin_loop, "batch": ours_batch, "serial": ours_batch_serial, "model": ours_model_batch}
+    methods = {
+        "pin_loop": pin_loop, "batch": ours_batch, "reuse": ours_batch_reused, "serial": ours_batch_serial,
+        "model": ours_model_batch,
+    }  # fmt: skip
     for fn in methods.values():
         fn()
     return {k: v / samples for k, v in interleaved(methods, reps, 1).items()}
@@ -372,6 +380,7 @@ def main() -> None:
     print(f"P2  batch of {samples} samples, ns per sample: median of {batch_reps} interleaved repetitions")
     threads = numba.get_num_threads()
     print(f"    batch  fast.inverse_dynamics on (N, n) arrays, {threads} threads; serial: the same, 1 thread")
+    print("    reuse  the same, filling one output block allocated beforehand (out=): no fresh memory per call")
     print("    model  model.inverse_dynamics(Q, Qd, Qdd).total;  pin loop: out[i] = pin.rnea(...) in a Python loop")
     p2_results, rows = {}, []
     for r in robots:
@@ -379,10 +388,11 @@ def main() -> None:
         p2_results[r.name] = t
         rows.append(
             [r.name, r.model.dof]
-            + [f"{np.median(t[k]) * 1e9:.0f}" for k in ("batch", "serial", "model", "pin_loop")]
-            + [f"{ratio(t['pin_loop'], t[k]):.2f}" for k in ("batch", "serial", "model")]
+            + [f"{np.median(t[k]) * 1e9:.0f}" for k in ("batch", "reuse", "serial", "model", "pin_loop")]
+            + [f"{ratio(t['pin_loop'], t[k]):.2f}" for k in ("batch", "reuse", "serial", "model")]
         )
-    table(["robot", "n", "batch", "serial", "model", "pin loop", "pin/batch", "pin/serial", "pin/model"], rows)
+    header = ["robot", "n", "batch", "reuse", "serial", "model", "pin loop", "pin/batch", "pin/reuse", "pin/serial"]
+    table([*header, "pin/model"], rows)
     speedup = {name: ratio(t["pin_loop"], t["batch"]) for name, t in p2_results.items()}
     worst = min(speedup, key=speedup.__getitem__)
     print(

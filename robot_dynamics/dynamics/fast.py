@@ -123,25 +123,25 @@ def mass_matrix(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
 
 def tip_jacobian(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip's geometric Jacobian in the base frame, rows (velocity of the tip origin; ω): (6, n) or (N, 6, n)."""
-    J = np.empty(_batch_shape(q) + (6, kernel.dof)) if out is None else _check_out(out)
+    J = np.empty(_shape(q, (6, kernel.dof))) if out is None else _check_out(out)
     kernels.tip_jacobian(kernel.links, kernel.loads, kernel.work, q, J)
     return J
 
 
 def tip_pose(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip frame's pose in the base frame, T_n · tip: (4, 4) or (N, 4, 4)."""
-    T = np.empty(_batch_shape(q) + (4, 4)) if out is None else _check_out(out)
+    T = np.empty(_shape(q, (4, 4))) if out is None else _check_out(out)
     kernels.tip_pose(kernel.links, kernel.loads, kernel.work, q, T)
     return T
 
 
-def _batch_shape(q: Vector) -> tuple[int, ...]:
-    """() for one configuration (n,), (N,) for a batch (N, n)."""
+def _shape(q: Vector, each: tuple[int, int]) -> tuple[int, ...]:
+    """The output's shape: `each` for one configuration (n,), (N, *each) for a batch (N, n)."""
     if q.ndim == 1:
-        return ()
+        return each
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
-    return (q.shape[0],)
+    return (q.shape[0], *each)
 
 
 def _check_out(out: Matrix) -> Matrix:

@@ -1,13 +1,13 @@
 """The compiled passes (numba): one forward pass over the joints, and the kernels built on it.
 
-Every kernel reads the (n, 27) chain table `links` and the `loads` vector that tables.py builds, and writes into
-arrays its caller allocated, using a per-model scratch table `work` (one row per joint) instead of allocating.
-The forward pass fills `work` joint by joint from the base; the terms, the mass matrix, the tip Jacobian and the
-tip pose then read it (see fast.py's docstring for the sums). The kernels keep the GIL, so one model's scratch is
-never in use by two calls at once.
+Every kernel reads the (n, 27) chain table `links` and the `loads` vector that tables.py builds, writes into
+arrays its caller allocated, and works in a per-model scratch table `work` (one row per joint) instead of
+allocating. The forward pass goes from the base out, in the mode its kernel asks for, and leaves in `work` what
+the kernel's backward pass reads (see fast.py's docstring for the sums). The kernels keep the GIL, so one model's
+scratch is never in use by two calls at once.
 
-All compiled code lives in this one file on purpose: numba's on-disk cache is keyed on the file of each
-function, so a helper or a column constant in another module could change without invalidating these kernels.
+All compiled code lives in this one file on purpose: numba's on-disk cache of a function is invalidated only by
+changes to the function's own file, so a helper or a constant in another module could change unnoticed.
 """
 
 from __future__ import annotations
@@ -36,17 +36,22 @@ LOAD_TIP = 3
 LOAD_WRENCH = 15
 LOAD_FRICTION = 22
 
-# Columns of the scratch table `work`, one row per joint k:
+# What the forward pass works out besides Δ_k (a constant at each call site, so the compiler drops the rest):
+GEOMETRY = 0  # Δ_k alone (the tip's pose and Jacobian)
+BODIES = 1  # and P_k (the mass matrix)
+TERMS = 2  # and the wrenches of A_k P_k and V_k P_k, and m_k T_k r̄_k (the terms)
+
+# Columns of the scratch table `work`, one row per joint k, as the forward pass fills them:
 WORK_OMEGA = 0  # 3: ω_k and
-WORK_V = 3  # 3: v_k of the twist Δ_k           (the forward pass, always)
+WORK_V = 3  # 3: v_k of the twist Δ_k (every mode)
 WORK_SIGMA = 6  # 6: Σ (xx yy zz xy xz yz),
 WORK_MC = 12  # 3: m c and
-WORK_M = 15  # m of P_k in the base frame     (the forward pass, with bodies)
-WORK_FIRST = 16  # 3: m_k T_k r̄_k and
-WORK_GRAVITY_MASS = 19  # m_k, for C                    (the forward pass, with bodies)
-WORK_INERTIA = 20  # 6: (n, f) of A_k P_k
-WORK_CORIOLIS = 26  # 6: (n, f) of V_k P_k          (the terms kernel)
-WORK_COLUMNS = 32
+WORK_M = 15  # m of P_k in the base frame (BODIES)
+WORK_INERTIA = 6  # 6: (n, f) of A_k P_k,
+WORK_CORIOLIS = 12  # 6: (n, f) of V_k P_k,
+WORK_FIRST = 18  # 3: m_k T_k r̄_k and
+WORK_GRAVITY_MASS = 21  # m_k, for C (TERMS)
+WORK_COLUMNS = 22
 
 # Rows of the inverse-dynamics output block: D q̈, h, C, τ_f, Jᵀw and their sum τ.
 ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_FRICTION, ROW_EXTERNAL, ROW_TOTAL = range(6)
@@ -110,14 +115,6 @@ def _at(x, s, k):
     if x.ndim == 1:
         return x[k]
     return x[s, k]
-
-
-@njit(cache=True)
-def _get(out, row, s, k):
-    """out[row, k] of one state's (rows, n) block, out[row, s, k] of a batch's (rows, N, n)."""
-    if out.ndim == 2:
-        return out[row, k]
-    return out[row, s, k]
 
 
 @njit(cache=True)
@@ -243,12 +240,18 @@ def _tip_point(M, loads):
 
 # ====================================================================== the shared forward pass
 @njit(cache=True, inline="always")
-def _forward_pass(links, q, s, work, bodies):
-    """From the base out: Δ_k into work and, if `bodies`, P_k and m_k T_k r̄_k as well; returns M_n.
+def _forward_pass(links, q, qd, qdd, s, work, mode):
+    """From the base out, joint by joint: Δ_k into work, and what `mode` asks for besides; returns M_n.
 
-    q is one configuration (n,) or a batch (N, n) of which sample s is read in place (a view per call costs).
+    States are one (n,) or sample s of a batch (N, n), read in place (a view per call costs); q̇ and q̈ are read
+    in mode TERMS only (the other modes pass q for them). Everything of joint k is used while it is in registers:
+    only what a later, backward pass needs goes to `work`.
     """
     M = _IDENTITY
+    zero = (0.0, 0.0, 0.0)
+    W_omega, W_nu = zero, zero  # W_{k−1}
+    G_omega, G_nu = zero, zero  # Σ_{k≤j} [W_{k−1}, Δ_k] q̇_k, the twist part of V_j = G_j + W_j²
+    A_omega, A_nu = zero, zero  # A_j
     for k in range(links.shape[0]):
         prismatic = links[k, KIND] != REVOLUTE
         B = _compose(M, links, k)  # joint k's frame before its motion: T_{k−1} before_k
@@ -256,18 +259,32 @@ def _forward_pass(links, q, s, work, bodies):
         M = _joint_motion(B, prismatic, _at(q, s, k))
         _store(work, k, WORK_OMEGA, omega)
         _store(work, k, WORK_V, v)
-        if bodies:
+        if mode == BODIES:
             sigma, mc, m = _pseudo_inertia(M, links, k)  # P_k
             for i in range(6):
                 work[k, WORK_SIGMA + i] = sigma[i]
             _store(work, k, WORK_MC, mc)
             work[k, WORK_M] = m
+        elif mode == TERMS:
+            qd_k, qdd_k = _at(qd, s, k), _at(qdd, s, k)
+            # [W_{k−1}, Δ_k] = (Ω × ω, Ω × v − ω × ν)
+            G_omega = _axpy(qd_k, _cross(W_omega, omega), G_omega)
+            G_nu = _axpy(qd_k, _add(_cross(W_omega, v), _cross(W_nu, omega)), G_nu)
+            W_omega, W_nu = _axpy(qd_k, omega, W_omega), _axpy(qd_k, v, W_nu)
+            A_omega, A_nu = _axpy(qdd_k, omega, A_omega), _axpy(qdd_k, v, A_nu)
+            sigma, mc, m = _pseudo_inertia(M, links, k)  # P_k
+            n_a, f_a = _twist_wrench(A_omega, A_nu, sigma, mc, m)  # A_k P_k
+            n_v, f_v = _velocity_product_wrench(G_omega, G_nu, W_omega, W_nu, sigma, mc, m)  # V_k P_k
             g0, gm = GRAVITY_FIRST, links[k, GRAVITY_MASS]
             first = (  # m_k T_k r̄_k = R_M after'(m r̄) + m p_M
                 M[0] * links[k, g0] + M[1] * links[k, g0 + 1] + M[2] * links[k, g0 + 2] + gm * M[3],
                 M[4] * links[k, g0] + M[5] * links[k, g0 + 1] + M[6] * links[k, g0 + 2] + gm * M[7],
                 M[8] * links[k, g0] + M[9] * links[k, g0 + 1] + M[10] * links[k, g0 + 2] + gm * M[11],
             )
+            _store(work, k, WORK_INERTIA, n_a)
+            _store(work, k, WORK_INERTIA + 3, f_a)
+            _store(work, k, WORK_CORIOLIS, n_v)
+            _store(work, k, WORK_CORIOLIS + 3, f_v)
             _store(work, k, WORK_FIRST, first)
             work[k, WORK_GRAVITY_MASS] = gm
     return M
@@ -310,75 +327,53 @@ def _check_configurations(n, q, out_fits):
 def _sample_into(links, loads, q, qd, qdd, s, out, work):
     """out[:, s] ← D q̈ = ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, h = ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, C = −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j,
     τ_f, Jᵀw and τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them)."""
-    n = links.shape[0]
-    M = _forward_pass(links, q, s, work, True)
-    zero = (0.0, 0.0, 0.0)
-    W_omega, W_nu = zero, zero  # W_{k−1}
-    G_omega, G_nu = zero, zero  # Σ_{k≤j} [W_{k−1}, Δ_k] q̇_k, the twist part of V_j = G_j + W_j²
-    A_omega, A_nu = zero, zero  # A_j
-    for k in range(n):
-        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
-        qd_k, qdd_k = _at(qd, s, k), _at(qdd, s, k)
-        # [W_{k−1}, Δ_k] = (Ω × ω, Ω × v − ω × ν)
-        G_omega = _axpy(qd_k, _cross(W_omega, omega), G_omega)
-        G_nu = _axpy(qd_k, _add(_cross(W_omega, v), _cross(W_nu, omega)), G_nu)
-        W_omega, W_nu = _axpy(qd_k, omega, W_omega), _axpy(qd_k, v, W_nu)
-        A_omega, A_nu = _axpy(qdd_k, omega, A_omega), _axpy(qdd_k, v, A_nu)
-        sigma = (
-            work[k, WORK_SIGMA], work[k, WORK_SIGMA + 1], work[k, WORK_SIGMA + 2],
-            work[k, WORK_SIGMA + 3], work[k, WORK_SIGMA + 4], work[k, WORK_SIGMA + 5],
-        )  # fmt: skip
-        mc, m = _load(work, k, WORK_MC), work[k, WORK_M]
-        n_a, f_a = _twist_wrench(A_omega, A_nu, sigma, mc, m)  # A_k P_k
-        n_v, f_v = _velocity_product_wrench(G_omega, G_nu, W_omega, W_nu, sigma, mc, m)  # V_k P_k
-        _store(work, k, WORK_INERTIA, n_a)
-        _store(work, k, WORK_INERTIA + 3, f_a)
-        _store(work, k, WORK_CORIOLIS, n_v)
-        _store(work, k, WORK_CORIOLIS + 3, f_v)
+    M = _forward_pass(links, q, qd, qdd, s, work, TERMS)
     g = (loads[LOAD_GRAVITY], loads[LOAD_GRAVITY + 1], loads[LOAD_GRAVITY + 2])
+    with_wrench, f, m = _wrench_on_base(M, loads)
+    p = _tip_point(M, loads)
+    zero = (0.0, 0.0, 0.0)
     na, fa, nc, fc, y = zero, zero, zero, zero, zero
     mass = 0.0
-    for k in range(n - 1, -1, -1):  # the backward running sums over j ≥ i
+    for k in range(links.shape[0] - 1, -1, -1):  # the backward running sums over j ≥ i
         omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
         na, fa = _add(na, _load(work, k, WORK_INERTIA)), _add(fa, _load(work, k, WORK_INERTIA + 3))
         nc, fc = _add(nc, _load(work, k, WORK_CORIOLIS)), _add(fc, _load(work, k, WORK_CORIOLIS + 3))
         y, mass = _add(y, _load(work, k, WORK_FIRST)), mass + work[k, WORK_GRAVITY_MASS]
-        _put(out, ROW_INERTIA, s, k, _dot(na, omega) + _dot(fa, v))  # ⟨(n, f), Δ_k⟩ = n·ω + f·v
-        _put(out, ROW_CORIOLIS, s, k, _dot(nc, omega) + _dot(fc, v))
-        _put(out, ROW_GRAVITY, s, k, -_dot(g, _axpy(mass, v, _cross(omega, y))))  # −ḡ Δ_k (y, m̄)
-    _friction_into(n, loads, qd, s, out)
-    _external_into(n, M, loads, work, s, out)
-    for k in range(n):
-        total = _get(out, 0, s, k) + _get(out, 1, s, k) + _get(out, 2, s, k) + _get(out, 3, s, k) + _get(out, 4, s, k)
-        _put(out, ROW_TOTAL, s, k, total)
+        inertia = _dot(na, omega) + _dot(fa, v)  # ⟨(n, f), Δ_k⟩ = n·ω + f·v
+        coriolis = _dot(nc, omega) + _dot(fc, v)
+        gravity = -_dot(g, _axpy(mass, v, _cross(omega, y)))  # −ḡ Δ_k (y, m̄)
+        friction = _friction(loads, k, _at(qd, s, k))
+        external = 0.0
+        if with_wrench:  # Jᵀw = (v_k + ω_k × p)·f + ω_k·m, p the tip origin
+            external = _dot(_add(v, _cross(omega, p)), f) + _dot(omega, m)
+        _put(out, ROW_INERTIA, s, k, inertia)
+        _put(out, ROW_CORIOLIS, s, k, coriolis)
+        _put(out, ROW_GRAVITY, s, k, gravity)
+        _put(out, ROW_FRICTION, s, k, friction)
+        _put(out, ROW_EXTERNAL, s, k, external)
+        _put(out, ROW_TOTAL, s, k, inertia + coriolis + gravity + friction + external)
 
 
 @njit(cache=True, inline="always")
-def _friction_into(n, loads, qd, s, out):
-    """out[τ_f, s] ← viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
-    for k in range(n):
-        at = LOAD_FRICTION + 3 * k
-        viscous, coulomb = loads[at], loads[at + 1]
-        value = 0.0
-        if viscous != 0.0 or coulomb != 0.0:
-            x = _at(qd, s, k)
-            value = viscous * x + coulomb * np.tanh(x / loads[at + 2])
-        _put(out, ROW_FRICTION, s, k, value)
+def _friction(loads, k, qd_k):
+    """τ_f of joint k = viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
+    at = LOAD_FRICTION + 3 * k
+    viscous, coulomb = loads[at], loads[at + 1]
+    if viscous != 0.0 or coulomb != 0.0:
+        return viscous * qd_k + coulomb * np.tanh(qd_k / loads[at + 2])
+    return 0.0
 
 
 @njit(cache=True, inline="always")
-def _external_into(n, M, loads, work, s, out):
-    """out[Jᵀw, s] ← (v_k + ω_k × p)·f + ω_k·m, with p the tip origin, Δ_k = (ω_k, v_k) from the forward pass
-    and w = (f, m) turned into the base frame (R_tip f, R_tip m) when it is given in the tip frame."""
+def _wrench_on_base(M, loads):
+    """(whether there is a wrench, f, m): w = (f, m) in the base frame, turned (R_tip f, R_tip m) when it is given
+    in the tip frame, R_tip = R_M · tip[:, :3]."""
     w = LOAD_WRENCH
     f = (loads[w], loads[w + 1], loads[w + 2])
     m = (loads[w + 3], loads[w + 4], loads[w + 5])
     if f == (0.0, 0.0, 0.0) and m == (0.0, 0.0, 0.0):
-        for k in range(n):
-            _put(out, ROW_EXTERNAL, s, k, 0.0)
-        return
-    p = _tip_point(M, loads)
-    if loads[w + 6] != 0.0:  # given in the tip frame: R_tip = R_M · tip[:, :3]
+        return False, f, m
+    if loads[w + 6] != 0.0:
         tip = loads[LOAD_TIP : LOAD_TIP + 12]  # row-major 3x4: tip[4 r + c]
         R0 = (M[0] * tip[0] + M[1] * tip[4] + M[2] * tip[8], M[0] * tip[1] + M[1] * tip[5] + M[2] * tip[9],
               M[0] * tip[2] + M[1] * tip[6] + M[2] * tip[10])  # fmt: skip
@@ -388,9 +383,7 @@ def _external_into(n, M, loads, work, s, out):
               M[8] * tip[2] + M[9] * tip[6] + M[10] * tip[10])  # fmt: skip
         f = (_dot(R0, f), _dot(R1, f), _dot(R2, f))
         m = (_dot(R0, m), _dot(R1, m), _dot(R2, m))
-    for k in range(n):
-        omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
-        _put(out, ROW_EXTERNAL, s, k, _dot(_add(v, _cross(omega, p)), f) + _dot(omega, m))
+    return True, f, m
 
 
 @njit(cache=True)
@@ -422,7 +415,7 @@ def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks)
 def _mass_matrix_into(links, q, D, work):
     """D_ic = D_ci = ⟨Δ_c P̄_c, Δ_i⟩ for i ≤ c, with P̄_c = Σ_{j≥c} P_j the composite pseudo-inertia."""
     n = links.shape[0]
-    _forward_pass(links, q, 0, work, True)
+    _forward_pass(links, q, q, q, 0, work, BODIES)
     sigma = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     mc = (0.0, 0.0, 0.0)
     m = 0.0
@@ -463,7 +456,7 @@ def mass_matrix_batch(links, chunk_work, q, D, chunks):
 @njit(cache=True)
 def _tip_jacobian_into(links, loads, q, J, work):
     """J[:, k] = (v_k + ω_k × p, ω_k): Δ_k applied to the tip origin p, linear rows first."""
-    p = _tip_point(_forward_pass(links, q, 0, work, False), loads)
+    p = _tip_point(_forward_pass(links, q, q, q, 0, work, GEOMETRY), loads)
     for k in range(links.shape[0]):
         omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
         w = _cross(omega, p)
@@ -488,7 +481,7 @@ def tip_jacobian(links, loads, work, q, J):
 @njit(cache=True)
 def _tip_pose_into(links, loads, q, T, work):
     """T (4, 4) ← T_n · tip = M_n · (after'_n tip): the tip frame in the base frame."""
-    M = _forward_pass(links, q, 0, work, False)
+    M = _forward_pass(links, q, q, q, 0, work, GEOMETRY)
     tip = loads[LOAD_TIP : LOAD_TIP + 12]
     for r in range(3):
         for c in range(4):
