@@ -18,10 +18,11 @@ Structure used for speed (none of it changes the numbers beyond rounding):
 - The chain is turned into tables once (tables.py): axes onto z, fixed transforms merged, bodies in joint frames.
 - Poses are 3x4 affine blocks held in registers as 12-tuples (row-major); vectors are 3-tuples. The larger helpers
   are `inline="always"`: left to LLVM they stay calls that pass tuples through memory.
-- One forward pass (kernels.py) fills a per-joint scratch table that the terms, the mass matrix, the Jacobian and
-  the tip pose read. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
+- One forward pass (kernels.py), in the mode its kernel needs, fills a per-joint scratch table that the backward
+  passes of the terms, the mass matrix, the Jacobian and the tip pose read; the terms' backward pass adds τ_f, Jᵀw
+  and τ as it goes. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
 - The kernels check the states themselves (shapes agree, values finite; StateError otherwise): they do no bounds
-  checks, and the check costs nanoseconds there against microseconds in numpy.
+  checks, and the check is far cheaper there than in numpy.
 
 The functions here take C-contiguous float64 arrays (RobotModel's checks make them so). Importing this module
 compiles nothing: the first call compiles, and `cache=True` keeps the machine code on disk for later processes.

@@ -441,7 +441,7 @@ def build_model(tree: UrdfTree, base_link: str | None = None, tip_link: str | No
         following = path[index + 1] if index + 1 < len(path) else None
         if joint.moving:
             joints.append(
-                Joint.of(
+                Joint.of(  # .of scales the (already unit) axis once more, as Joint always did: the same numbers
                     name=joint.name,
                     kind=_MOVING[joint.type],
                     axis=_unit_axis(tree, joint),
