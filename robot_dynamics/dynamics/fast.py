@@ -18,10 +18,11 @@ Structure used for speed (none of it changes the numbers beyond rounding):
 - The chain is turned into tables once (tables.py): axes onto z, fixed transforms merged, bodies in joint frames.
 - Poses are 3x4 affine blocks held in registers as 12-tuples (row-major); vectors are 3-tuples. The larger helpers
   are `inline="always"`: left to LLVM they stay calls that pass tuples through memory.
-- One forward pass (kernels.py) fills a per-joint scratch table that the terms, the mass matrix, the Jacobian and
-  the tip pose read. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
+- One forward pass (kernels.py), in the mode its kernel needs, fills a per-joint scratch table that the backward
+  passes of the terms, the mass matrix, the Jacobian and the tip pose read; the terms' backward pass adds τ_f, Jᵀw
+  and τ as it goes. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
 - The kernels check the states themselves (shapes agree, values finite; StateError otherwise): they do no bounds
-  checks, and the check costs nanoseconds there against microseconds in numpy.
+  checks, and the check is far cheaper there than in numpy.
 
 The functions here take C-contiguous float64 arrays (RobotModel's checks make them so). Importing this module
 compiles nothing: the first call compiles, and `cache=True` keeps the machine code on disk for later processes.
@@ -123,25 +124,25 @@ def mass_matrix(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
 
 def tip_jacobian(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip's geometric Jacobian in the base frame, rows (velocity of the tip origin; ω): (6, n) or (N, 6, n)."""
-    J = np.empty(_batch_shape(q) + (6, kernel.dof)) if out is None else _check_out(out)
+    J = np.empty(_shape(q, (6, kernel.dof))) if out is None else _check_out(out)
     kernels.tip_jacobian(kernel.links, kernel.loads, kernel.work, q, J)
     return J
 
 
 def tip_pose(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip frame's pose in the base frame, T_n · tip: (4, 4) or (N, 4, 4)."""
-    T = np.empty(_batch_shape(q) + (4, 4)) if out is None else _check_out(out)
+    T = np.empty(_shape(q, (4, 4))) if out is None else _check_out(out)
     kernels.tip_pose(kernel.links, kernel.loads, kernel.work, q, T)
     return T
 
 
-def _batch_shape(q: Vector) -> tuple[int, ...]:
-    """() for one configuration (n,), (N,) for a batch (N, n)."""
+def _shape(q: Vector, each: tuple[int, int]) -> tuple[int, ...]:
+    """The output's shape: `each` for one configuration (n,), (N, *each) for a batch (N, n)."""
     if q.ndim == 1:
-        return ()
+        return each
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
-    return (q.shape[0],)
+    return (q.shape[0], *each)
 
 
 def _check_out(out: Matrix) -> Matrix:
