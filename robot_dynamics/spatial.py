@@ -1,6 +1,12 @@
-"""Homogeneous transforms and joint generators: the small geometry the model is built from (numpy only)."""
+"""Homogeneous transforms and joint generators: the small geometry the model is built from (numpy only).
+
+transform, rot_x, rot_z, trans and inverse_transform also take `xp=sympy` (any namespace with cos, sin and eye):
+the closed forms (robot_dynamics.symbolic) build the same frames from exact numbers and symbols.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,9 +36,9 @@ def rpy_matrix(rpy: ArrayLike) -> Matrix:
     )
 
 
-def transform(rotation: ArrayLike | None = None, translation: ArrayLike | None = None) -> Matrix:
+def transform(rotation: ArrayLike | None = None, translation: ArrayLike | None = None, *, xp: Any = np) -> Matrix:
     """The 4x4 homogeneous transform [[R, p], [0, 1]]."""
-    T = np.eye(4)
+    T = xp.eye(4)
     if rotation is not None:
         T[:3, :3] = rotation
     if translation is not None:
@@ -40,27 +46,28 @@ def transform(rotation: ArrayLike | None = None, translation: ArrayLike | None =
     return T
 
 
-def rot_x(angle: float) -> Matrix:
+# The literals are integers so that with xp=sympy the frames stay exact; numpy stores them as the same floats.
+def rot_x(angle: float, *, xp: Any = np) -> Matrix:
     """Rotation about x by `angle` as a 4x4 transform."""
-    c, s = np.cos(angle), np.sin(angle)
-    return transform([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    c, s = xp.cos(angle), xp.sin(angle)
+    return transform([[1, 0, 0], [0, c, -s], [0, s, c]], xp=xp)
 
 
-def rot_z(angle: float) -> Matrix:
+def rot_z(angle: float, *, xp: Any = np) -> Matrix:
     """Rotation about z by `angle` as a 4x4 transform."""
-    c, s = np.cos(angle), np.sin(angle)
-    return transform([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    c, s = xp.cos(angle), xp.sin(angle)
+    return transform([[c, -s, 0], [s, c, 0], [0, 0, 1]], xp=xp)
 
 
-def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Matrix:
+def trans(x: float = 0, y: float = 0, z: float = 0, *, xp: Any = np) -> Matrix:
     """Pure translation as a 4x4 transform."""
-    return transform(translation=[x, y, z])
+    return transform(translation=[x, y, z], xp=xp)
 
 
-def inverse_transform(T: Matrix) -> Matrix:
+def inverse_transform(T: Matrix, *, xp: Any = np) -> Matrix:
     """T⁻¹ = [[Rᵀ, −Rᵀp], [0, 1]] for a rigid transform."""
     R, p = T[:3, :3], T[:3, 3]
-    return transform(R.T, -R.T @ p)
+    return transform(R.T, -R.T @ p, xp=xp)
 
 
 def generator(kind: int, axis: ArrayLike) -> Matrix:

@@ -310,16 +310,21 @@ def _triple(value: Any, where: str, source: str) -> tuple[Expr, Expr, Expr]:
 
 
 # ---------------------------------------------------------------------------------------------- building
-def joint_frames(convention: str, kind: int, a: float, alpha: float, d: float, theta: float) -> tuple[np.ndarray, np.ndarray]:
-    """(before, after) with A(q) = before · exp(Q_z q) · after for one DH row; q adds to θ (revolute) or d (prismatic)."""
+def joint_frames(
+    convention: str, kind: int, a: float, alpha: float, d: float, theta: float, *, xp: Any = np
+) -> tuple[np.ndarray, np.ndarray]:
+    """(before, after) with A(q) = before · exp(Q_z q) · after for one DH row; q adds to θ (revolute) or d (prismatic).
+
+    xp=sympy gives the same frames as sympy matrices, for the closed forms (spatial.py's transforms).
+    """
     if convention == "standard":  # A = Rz(θ) Tz(d) Tx(a) Rx(α)
         if kind == REVOLUTE:
-            return rot_z(theta), trans(z=d) @ trans(x=a) @ rot_x(alpha)
-        return rot_z(theta) @ trans(z=d), trans(x=a) @ rot_x(alpha)
-    fixed = rot_x(alpha) @ trans(x=a)  # modified: A = Rx(α) Tx(a) Rz(θ) Tz(d)
+            return rot_z(theta, xp=xp), trans(z=d, xp=xp) @ trans(x=a, xp=xp) @ rot_x(alpha, xp=xp)
+        return rot_z(theta, xp=xp) @ trans(z=d, xp=xp), trans(x=a, xp=xp) @ rot_x(alpha, xp=xp)
+    fixed = rot_x(alpha, xp=xp) @ trans(x=a, xp=xp)  # modified: A = Rx(α) Tx(a) Rz(θ) Tz(d)
     if kind == REVOLUTE:
-        return fixed @ rot_z(theta), trans(z=d)
-    return fixed @ rot_z(theta) @ trans(z=d), np.eye(4)
+        return fixed @ rot_z(theta, xp=xp), trans(z=d, xp=xp)
+    return fixed @ rot_z(theta, xp=xp) @ trans(z=d, xp=xp), xp.eye(4)
 
 
 def build_model(description: DHDescription) -> RobotModel:
