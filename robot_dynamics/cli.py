@@ -13,7 +13,7 @@ from robot_dynamics.errors import ModelError
 SUBCOMMAND_MODULES = (
     "robot_dynamics.demo",
     "robot_dynamics.bags.commands",
-    "robot_dynamics.symbolic_cli",
+    "robot_dynamics.symbolic.cli",
 )
 
 

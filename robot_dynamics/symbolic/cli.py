@@ -7,8 +7,7 @@ import sys
 from pathlib import Path
 
 from robot_dynamics.errors import ModelError
-
-FORMATS = ("text", "latex", "python", "c")  # as symbolic.FORMATS; not imported, so building the parser needs no sympy
+from robot_dynamics.symbolic import FORMATS  # the package's __init__ imports no sympy: building the parser needs none
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("model", metavar="MODEL", help="DH (.yaml) or URDF file")
-    p.add_argument("--symbolic", action="store_true", help="DH files: keep the file's parameters (m1, L1, r, g …) as symbols")
+    p.add_argument(
+        "--symbolic", action="store_true", help="DH files: keep the file's parameters (m1, L1, r, g …) as symbols"
+    )
     p.add_argument("--slender", action="store_true", help="DH files: drop the r² terms (cylinder radii → 0, L ≫ r)")
     p.add_argument("--format", choices=FORMATS, default="text", help="output: text (default), latex, python or c code")
     p.add_argument("--coefficients", action="store_true", help="text/latex: also list every D_ic, h_icd and C_i")
@@ -38,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         import sympy  # noqa: F401  (a tool dependency: say so plainly rather than with a traceback)
     except ModuleNotFoundError:
         raise ModelError("derive needs sympy: pip install sympy (or the package's [tools] extra)") from None
-    from robot_dynamics import symbolic
+    from robot_dynamics.symbolic import derive, render
 
     model: object = args.model
     if args.base_link is not None or args.tip_link is not None:
@@ -47,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
         from robot_dynamics.sources import load_model
 
         model = load_model(args.model, base_link=args.base_link, tip_link=args.tip_link)
-    form = symbolic.derive(model, symbolic=args.symbolic, slender=args.slender)  # type: ignore[arg-type]
-    text = symbolic.render(form, args.format, coefficients=args.coefficients)
+    form = derive(model, symbolic=args.symbolic, slender=args.slender)  # type: ignore[arg-type]
+    text = render(form, args.format, coefficients=args.coefficients)
     if args.output is None:
         sys.stdout.write(text)
         return 0
