@@ -6,7 +6,8 @@ first power). That normal form is unique, so terms that cancel do cancel, and a 
 as 0 (the lecture's h_212 = h_221 = h_222 = 0). On the way back to `Expr`, products of cosines and sines of disjoint
 joints are recombined into cos/sin of angle sums (c1 c2 − s1 s2 → cos(q1 + q2)), as the lecture writes c12.
 
-bench/derive.py compares both steps with sympy's own (`PolyElement.rem`, `sympy.reduced`, `fu.TR10i`, `trigsimp`).
+bench/derive.py compares both steps with sympy's own (`PolyElement.rem`, `sympy.reduced`, `fu.TR10i`, `trigsimp`): the
+same results, in more time.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ _EXACT_BITS = 256
 class TrigAlgebra:
     """Polynomials in c_k, s_k (revolute joints), q_k (prismatic), parameters and opaque constants, over QQ.
 
-    Kept reduced modulo s_k² + c_k² − 1: every s_k to a power ≤ 1. {s_k² + c_k² − 1} is a Gröbner basis (the
-    leading terms s_k² are coprime), so the reduced form is unique and zero is recognised exactly.
+    Kept reduced modulo s_k² + c_k² − 1: every s_k to a power ≤ 1. Under the ring's lex order, with each s_k
+    ahead of its c_k, {s_k² + c_k² − 1} is a Gröbner basis (the leading terms s_k² are coprime), so the reduced
+    form is unique and zero is recognised exactly. It is the remainder sympy's `rem` gives, found by rewriting each
+    term once instead of a division that looks for the leading term again after every step (bench/derive.py).
 
     With `rounding` (numeric models), a coefficient whose numerator and denominator together pass 256 bits is
     rounded to the nearest double: the inputs are doubles, so those digits carry no information, and without this a
@@ -51,9 +54,9 @@ class TrigAlgebra:
         self._prismatic: dict[int, int] = {}
         for k, kind in enumerate(kinds):
             if kind == REVOLUTE:
-                self._trig[k] = (len(gens), len(gens) + 1)
-                gens += [sympy.Dummy(f"c{k + 1}"), sympy.Dummy(f"s{k + 1}")]
-                self._meaning += [sympy.cos(self.q[k]), sympy.sin(self.q[k])]
+                self._trig[k] = (len(gens) + 1, len(gens))
+                gens += [sympy.Dummy(f"s{k + 1}"), sympy.Dummy(f"c{k + 1}")]
+                self._meaning += [sympy.sin(self.q[k]), sympy.cos(self.q[k])]
             else:
                 self._prismatic[k] = len(gens)
                 gens.append(sympy.Dummy(f"q{k + 1}"))
@@ -65,8 +68,8 @@ class TrigAlgebra:
             gens.append(self._opaque[atom])
             self._meaning.append(atom)
         self.ring = PolyRing(gens, QQ, lex)
-        self._pairs = [(s, c) for c, s in self._trig.values()]
-        s_index = [s for s, _ in self._pairs]
+        self.pairs = [(s, c) for c, s in self._trig.values()]  # generator indices (s_k, c_k) of each revolute joint
+        s_index = [s for s, _ in self.pairs]
         # the exponents of all s_k of a monomial, as a tuple, in one C-level call
         self._high: Callable[[tuple[int, ...]], tuple[int, ...]] | None = (
             None if not s_index else itemgetter(*s_index) if len(s_index) > 1 else (lambda m, i=s_index[0]: (m[i],))
@@ -111,10 +114,12 @@ class TrigAlgebra:
         the constants, as a reduced ring element; any other form of the same value gives the same element."""
         q = set(self.q)
 
-        def trig_of_q(e: Expr) -> bool:
-            return isinstance(e, (sympy.cos, sympy.sin)) and e.args[0].free_symbols <= q
+        def compound(e: Expr) -> bool:  # cos/sin of a sum or multiple of joint angles
+            return isinstance(e, (sympy.cos, sympy.sin)) and e.args[0] not in q and e.args[0].free_symbols <= q
 
-        e = sympy.sympify(expr).replace(trig_of_q, sympy.expand_trig)
+        e = sympy.sympify(expr)
+        while e.find(compound):  # expand_trig stops at cos(2 (q2 + q3)) → 2 cos²(q2 + q3) − 1: go on
+            e = e.replace(compound, sympy.expand_trig)
         e = e.xreplace(dict(zip(self._meaning, self.ring.symbols)))
         return self.reduce(self.ring.from_expr(sympy.expand(e)))
 
@@ -143,7 +148,7 @@ class TrigAlgebra:
         """The reduced (and, with rounding, rounded) ring element of a dict of terms."""
         high = self._high
         if high is not None and not all(max(high(m)) < 2 for m in terms):
-            terms = self._expand_squares(terms)
+            terms = self.expand_squares(terms)
         if self.rounding:
             out = {}
             for m, k in terms.items():
@@ -153,9 +158,11 @@ class TrigAlgebra:
             return self.ring.dtype(out)
         return self.ring.dtype({m: k for m, k in terms.items() if k})
 
-    def _expand_squares(self, terms: dict[tuple[int, ...], Any]) -> dict[tuple[int, ...], Any]:
-        """The terms with every s_k² replaced by 1 − c_k² (see reduce)."""
-        high, pairs = self._high, self._pairs
+    def expand_squares(self, terms: dict[tuple[int, ...], Any]) -> dict[tuple[int, ...], Any]:
+        """The terms with every s_k² replaced by 1 − c_k² (see reduce); called only if some s_k² is there.
+
+        bench/derive.py replaces this step with sympy's polynomial reduction to compare the two."""
+        high, pairs = self._high, self.pairs
         out: dict[tuple[int, ...], Any] = {}
         get = out.get
         zero = QQ.zero
