@@ -1,7 +1,7 @@
 """Time of `robot_dynamics.symbolic.derive` and its code generation; its trig algebra against sympy's own.
 
     python bench/derive.py            # two-link, Puma 560 (numeric and symbolic), a generic 4-joint chain
-    python bench/derive.py --large    # also the Franka Panda URDF (7 joints, full inertia tensors; minutes)
+    python bench/derive.py --large    # also the Franka Panda URDF (7 joints; minutes) and a generic 5R chain
     python bench/derive.py --budget 10    # seconds for each of TR10i and trigsimp per chain (default 30)
 
 First table, each row: best of --repeat runs, each from an empty sympy cache (the machine is shared and noisy; the
@@ -14,10 +14,12 @@ functions for the same job, on the same chains, as a time ratio to the hand-writ
 
 - reducing modulo s_k² + c_k² − 1: the whole derivation of D, h, C with the algebra's reduction after every product
   replaced by sympy's `PolyElement.rem` (the division algorithm behind `sympy.reduced`, in the same ring and order,
-  called only when a product has an s_k², as the hand-written step is), and with no reduction during the products and
-  `sympy.reduced` on each coefficient at the end. Result: equal when every coefficient is the same polynomial (the
-  normal form is unique); a numeric chain reduced at the end rounds its 256-bit coefficients at other points, so
-  there the largest difference relative to the largest coefficient is shown instead.
+  called only when a product has an s_k², as the hand-written step is); that step alone, on the same products
+  (recorded from a hand-written run); and no reduction during the products but `sympy.reduced` on each coefficient
+  at the end (skipped for the 5R chain of --large, to keep that run within minutes). Result: equal when every
+  coefficient is the same polynomial (the normal form is unique); a numeric chain reduced at the end rounds its
+  256-bit coefficients at other points, so there the largest difference relative to the largest coefficient is
+  shown instead.
 - recombining angle sums for reading (c1 c2 − s1 s2 → cos(q1 + q2)): the algebra's to_expr against to_expr without
   recombination followed by `sympy.simplify.fu.TR10i` or `sympy.trigsimp`, coefficients smallest first until
   --budget seconds are used (a call still running then is cut off; the ratio is over the coefficients done, and a
@@ -224,7 +226,9 @@ def within_budget(budget: float, items: list[Any], work: Callable[[Any], Any]) -
 Row = tuple[str, float, str, str]  # method, time, ratio to the hand-written step, result
 
 
-def reduction_rows(chain: SymbolicChain, repeat: int) -> tuple[list[Row], TrigAlgebra, list[PolyElement]]:
+def reduction_rows(
+    chain: SymbolicChain, repeat: int, at_the_end: bool = True
+) -> tuple[list[Row], TrigAlgebra, list[PolyElement]]:
     """The rows for reducing modulo s_k² + c_k² − 1, the algebra of the hand-written derivation and its result."""
 
     def by_hand() -> tuple[TrigAlgebra, list[PolyElement]]:
@@ -233,7 +237,6 @@ def reduction_rows(chain: SymbolicChain, repeat: int) -> tuple[list[Row], TrigAl
 
     t_hand, (alg, hand) = best(repeat, by_hand)
     t_rem, rem = best(repeat, lambda: distinct(*Derivation(chain, RemAlgebra).coefficients()))
-    t_end, end = best(repeat, lambda: reduced_at_the_end(chain))
     recording = Derivation(chain, RecordingAlgebra)
     recording.coefficients()
     recorded = recording.alg
@@ -249,8 +252,10 @@ def reduction_rows(chain: SymbolicChain, repeat: int) -> tuple[list[Row], TrigAl
         ("PolyElement.rem, each product", t_rem, f"{t_rem / t_hand:.1f}", difference(hand, rem)),
         ("  the step alone: hand-written", t_ours, "1", f"the same {len(products)} products with an s_k²"),
         ("  the step alone: PolyElement.rem", t_theirs, step, ""),
-        ("no reduction, sympy.reduced at the end", t_end, f"{t_end / t_hand:.1f}", difference(hand, end)),
     ]
+    if at_the_end:
+        t_end, end = best(repeat, lambda: reduced_at_the_end(chain))
+        rows.append(("no reduction, sympy.reduced at the end", t_end, f"{t_end / t_hand:.1f}", difference(hand, end)))
     return rows, alg, hand
 
 
@@ -276,7 +281,7 @@ def recombination_rows(alg: TrigAlgebra, coefficients: list[PolyElement], repeat
     return rows
 
 
-def compare_with_sympy(repeat: int, budget: float) -> None:
+def compare_with_sympy(repeat: int, budget: float, large: bool) -> None:
     print()
     print("the trig algebra against sympy's own (time ÷ the hand-written step's; result against the hand-written):")
     print(f"{'model':<24} {'method':<48} {'time':>8} {'ratio':>6}  result")
@@ -286,8 +291,13 @@ def compare_with_sympy(repeat: int, budget: float) -> None:
         ("Puma 560, symbolic", symbolic_chain(PUMA, symbolic=True)),
         ("generic 4R", symbolic_chain(generic_4r())),
     ]
+    if large:
+        from chains import random_model
+
+        chains.append(("generic 5R", symbolic_chain(random_model(np.random.default_rng(5), 5, prismatic_share=0.0))))
     for label, chain in chains:
-        reduction, alg, coefficients = reduction_rows(chain, repeat)
+        big = label == "generic 5R"
+        reduction, alg, coefficients = reduction_rows(chain, 1 if big else repeat, at_the_end=not big)
         for method, t, ratio, result in reduction + recombination_rows(alg, coefficients, repeat, budget):
             print(f"{label:<24} {method:<48} {t:7.3f}s {ratio:>6}  {result}", flush=True)
             label = ""
@@ -309,7 +319,7 @@ def main() -> int:
         t_c, _ = best(repeat, lambda: render(form, "c"))
         times = f"{t_derive:8.2f}s {t_python:8.2f}s {t_c:8.2f}s"
         print(f"{label:<48} {times} {term_count(form):7d} {agrees(model, form):10.1e}", flush=True)
-    compare_with_sympy(args.repeat, args.budget)
+    compare_with_sympy(args.repeat, args.budget, args.large)
     return 0
 
 
