@@ -227,7 +227,7 @@ def _compare_with_node(tmp_path: Path, storage: str, source: str) -> None:
         if isinstance(result, Rejection):
             reasons[result.reason.value] += 1
             continue
-        expected.append((log_ns, oracle.model_outputs(result, pipeline, with_mass_matrix=True)))
+        expected.append((log_ns, oracle.model_outputs(result, pipeline, with_mass_matrix=True, live=False)))
     assert dict(report_counts(report)) == dict(reasons)
     assert reasons["missing_joint"] == 1 and reasons["non_finite_result"] == 1 and reasons["undecodable"] == 1
     if source == "message":

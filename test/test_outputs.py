@@ -44,6 +44,7 @@ ALL_TOPICS = {
     "~/inertia",
     "~/coriolis",
     "~/gravity",
+    "~/terms",
     "~/friction",
     "~/external",
     "~/mass_matrix",
@@ -100,8 +101,10 @@ def test_the_table_lists_every_output_once_effort_commands_first():
 def test_published_outputs_follow_the_configuration(friction, wrench, mass_matrix):
     quantities = [o.quantity for o in published(friction=friction, wrench=wrench, mass_matrix=mass_matrix)]
     expected = ["effort_commands", "torques", "inertia", "coriolis", "gravity"]
-    expected += ["friction"] * friction + ["external"] * wrench + ["mass_matrix"] * mass_matrix
+    expected += ["friction"] * friction + ["external"] * wrench + ["mass_matrix"] * mass_matrix + ["terms"]
     assert quantities == expected
+    offline = [o.quantity for o in published(friction=friction, wrench=wrench, mass_matrix=mass_matrix, live=False)]
+    assert offline == expected[:-1]  # ~/terms is the node's: a bag has the term topics
     assert all(o.when == When.ALWAYS for o in OUTPUTS if o.quantity in expected[:5])
 
 
@@ -109,7 +112,7 @@ def test_the_pipeline_publishes_what_its_model_has(arm):
     def topics(model, mass_matrix=False):
         return {o.topic for o in FeedforwardPipeline(model).outputs(mass_matrix)}
 
-    assert topics(arm) == {"effort_commands", "~/torques", "~/inertia", "~/coriolis", "~/gravity"}
+    assert topics(arm) == {"effort_commands", "~/torques", "~/inertia", "~/coriolis", "~/gravity", "~/terms"}
     assert topics(arm.with_friction(viscous=0.5)) - topics(arm) == {"~/friction"}
     assert topics(arm.with_wrench([0.0, 1.0, 0.0]), True) - topics(arm) == {"~/external", "~/mass_matrix"}
 
@@ -122,6 +125,9 @@ def test_fields_of_each_output(arm):
     f = fields(by["torques"], ev)
     assert f["position"] is ev.position and f["velocity"] is ev.velocity and f["effort"] is ev.command
     assert fields(by["coriolis"], ev) == {"effort": ev.terms.coriolis}
+    t = ev.terms
+    rows = [t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.total, ev.command]
+    assert fields(by["terms"], ev)["effort"].tolist() == np.concatenate(rows).tolist()
     D = p.mass_matrix(ev)
     assert fields(by["mass_matrix"], ev, D)["data"].tolist() == D.reshape(-1).tolist()
 
@@ -138,7 +144,14 @@ def test_the_nodes_messages_carry_the_cores_numbers(arm):
     assert torques.header.stamp.sec == 42 and torques.header.stamp.nanosec == 17
     assert torques.name == ["joint1", "joint2"]
     assert list(torques.position) == [0.3, -0.7] and list(torques.velocity) == [1.1, -0.4]
-    assert set(out) == {"effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix"}
+    assert set(out) == {"effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix",
+                        "terms"}
+    terms = out["terms"]
+    assert terms.header.stamp == torques.header.stamp and len(terms.name) == 7 * 2
+    assert terms.name[:2] == ["inertia/joint1", "inertia/joint2"] and terms.name[-2:] == ["command/joint1", "command/joint2"]
+    for k, row in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "total")):
+        assert list(terms.effort[2 * k : 2 * k + 2]) == getattr(ev.terms, row).tolist()
+    assert list(terms.effort[12:]) == ev.command.tolist()
     for name in ("inertia", "coriolis", "gravity", "friction"):  # no wrench configured: no external
         assert np.allclose(out[name].effort, getattr(ref, name), atol=1e-12)
         assert out[name].header.stamp == torques.header.stamp

@@ -293,6 +293,7 @@ def restore(arm) -> Iterator[None]:
             "max_input_age": 0.0,
             "friction.viscous": [0.0],
             "friction.coulomb": [0.0],
+            "only_newest_input": True,
             "wrench.force": [0.0, 0.0, 0.0],
             "use_sim_time": False,
         }
@@ -426,39 +427,37 @@ def test_diagnostics_count_rejections_by_reason(arm, restore):
     assert int(after["messages processed"]) - int(before["messages processed"]) == 1
 
 
-def test_after_a_stall_only_the_newest_waiting_input_is_computed_and_the_others_are_counted(arm, arm_model):
-    """The node is stopped (SIGSTOP) while five inputs are sent, then resumed: the backlog's newest input gets its
-    command (equal to the core's) and no older one does; the older ones are counted as superseded."""
+def test_a_backlog_of_inputs_is_answered_for_the_newest_and_the_others_are_counted_as_superseded(arm, arm_model):
+    """300 inputs sent as fast as this process can (far faster than the node computes): inputs that find a newer
+    one waiting are superseded, not computed; the newest is always answered, with the core's numbers; every input
+    the node received is either answered or counted as superseded."""
     names, q, qd, qdd = GOOD
     before = arm.diagnostics()
     n_effort = len(arm.boxes["effort"])
-    stamps = [arm.next_stamp() for _ in range(5)]
-    os.kill(arm.process.pid, signal.SIGSTOP)
-    try:
-        for k, stamp in enumerate(stamps):
-            arm.pub.publish(arm.state(names, [v + 0.01 * k for v in q], qd, qdd, stamp_ns=stamp))
-        arm.probe.spin_for(0.3)
-    finally:
-        os.kill(arm.process.pid, signal.SIGCONT)
+    stamps = [arm.next_stamp() for _ in range(300)]
+    messages = [arm.state(names, [v + 0.001 * k for v in q], qd, qdd, stamp_ns=s) for k, s in enumerate(stamps)]
+    burst = arm.probe.publisher(type(messages[0]), "/joint_states", 1000)
+    arm.probe.wait_for_match(burst, process=arm.process)
+    for msg in messages:
+        burst.publish(msg)
     arm.probe.spin_until(lambda: arm._by_stamp("torques", stamps[-1]) is not None, what="the newest input's outputs",
                          process=arm.process)
-    arm.probe.spin_for(0.3)
     answered = [s for s in stamps if arm._by_stamp("torques", s) is not None]
-    assert answered[-1] == stamps[-1] and len(answered) < len(stamps), answered
-    assert len(arm.boxes["effort"]) - n_effort == len(answered)
-    newest = arm._by_stamp("torques", stamps[-1])
-    q_last = [v + 0.04 for v in q]
-    expected = arm_model.inverse_dynamics(q_last, qd, qdd).total
-    assert np.allclose(newest.effort, expected, atol=TOL, rtol=0)
-    after = arm.diagnostics(received_at_least=int(before["messages received"]) + len(stamps))
-    superseded = int(after["rejected: superseded"]) - int(before.get("rejected: superseded", "0"))
-    assert superseded == len(stamps) - len(answered)
+    assert answered[-1] == stamps[-1] and len(arm.boxes["effort"]) - n_effort == len(answered)
+    expected = arm_model.inverse_dynamics([v + 0.299 for v in q], qd, qdd).total
+    assert np.allclose(arm._by_stamp("torques", stamps[-1]).effort, expected, atol=TOL, rtol=0)
+    after = arm.diagnostics(received_at_least=int(before["messages received"]) + len(answered))
+    superseded = int(after["rejected: superseded"]) - int(before["rejected: superseded"])
+    received = int(after["messages received"]) - int(before["messages received"])
+    assert superseded >= 1 and received == len(answered) + superseded, (superseded, received, len(answered))
+    arm.probe.node.destroy_publisher(burst)
 
 
 def test_bytes_that_are_not_a_joint_state_are_rejected_as_undecodable(arm, arm_model):
     """A raw publisher can put any bytes on the topic (rclpy publishes bytes as they are): counted, never a crash."""
     before = arm.diagnostics()
     arm.pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 40)
+    arm.probe.spin_for(0.2)  # taken on its own, not superseded by the next input
     names, q, qd, qdd = GOOD
     out = arm.send(arm.state(*GOOD))
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)

@@ -131,7 +131,7 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     if config.terms_decimation > 1:
         notes.append("terms_decimation is ignored offline: every input's terms are written")
     topics = []
-    for output in pipeline.outputs(config.publish_mass_matrix):
+    for output in pipeline.outputs(config.publish_mass_matrix, live=False):
         name = resolve_topic(output.topic, options.node)
         topics.append(OutputTopic(name, output, *offered_qos(given, name)))
     return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes))

@@ -37,6 +37,7 @@ class When(str, Enum):
     FRICTION = "when friction is configured"
     WRENCH = "when a tip wrench is configured"
     MASS_MATRIX = "when publish_mass_matrix is true"
+    LIVE = "by the node only (offline, the term topics carry the same)"
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,7 @@ class Output:
 
 
 TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
+ALL_TERMS_ROWS = (*TERMS, "total", "command")  # the rows of ~/terms, in this order
 
 OUTPUTS = (
     Output("effort_commands", "effort_commands", FLOAT64_MULTI_ARRAY, When.ALWAYS,
@@ -68,14 +70,17 @@ OUTPUTS = (
     Output("external", "~/external", JOINT_STATE, When.WRENCH, "effort = +Jᵀw (unclamped)"),
     Output("mass_matrix", "~/mass_matrix", FLOAT64_MULTI_ARRAY, When.MASS_MATRIX,
            "D(q), row-major, `layout.dim` = rows (stride n²), cols (stride n)"),
+    Output("terms", "~/terms", JOINT_STATE, When.LIVE,
+           "every term, the total and τ as commanded in one message: name '<term>/<joint>', effort = the value"),
 )
 BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
 
 
-def published(*, friction: bool, wrench: bool, mass_matrix: bool) -> tuple[Output, ...]:
-    """The outputs in publishing order (effort_commands first) for this configuration."""
-    on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix}
+def published(*, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
+    """The outputs in publishing order (effort_commands first) for this configuration; `live`: the node's."""
+    on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix,
+          When.LIVE: live}
     return tuple(o for o in OUTPUTS if on[o.when])
 
 
@@ -88,6 +93,10 @@ def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = No
     if output.quantity == "mass_matrix":
         assert mass_matrix is not None
         return {"data": mass_matrix.reshape(*mass_matrix.shape[:-2], -1)}
+    if output.quantity == "terms":
+        t = ev.terms
+        rows = (t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.total, ev.command)
+        return {"effort": np.concatenate(rows, axis=-1)}
     return {"effort": getattr(ev.terms, output.quantity)}
 
 
@@ -115,6 +124,9 @@ class Encoder:
             return float64_multiarray_template((), n)
         if output.quantity == "mass_matrix":
             return float64_multiarray_template((Dimension("rows", n, n * n), Dimension("cols", n, n)), n * n)
+        if output.quantity == "terms":
+            names = [f"{row}/{joint}" for row in ALL_TERMS_ROWS for joint in self.joint_names]
+            return jointstate_template(frame_id, names, effort=len(names))
         state = n if output.quantity == "torques" else 0
         return jointstate_template(frame_id, self.joint_names, position=state, velocity=state, effort=n)
 

@@ -156,10 +156,10 @@ class FeedforwardPipeline:
             # A new filter or a new source: the old filter state describes a different signal.
             self._differentiator = Differentiator(settings.cutoff_hz, self._model.dof)
 
-    def outputs(self, mass_matrix: bool) -> tuple[Output, ...]:
-        """The outputs this model publishes, effort_commands first."""
+    def outputs(self, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
+        """The outputs this model publishes, effort_commands first; `live`: the node's (else a bag's)."""
         return published(friction=self._model.friction.active, wrench=self._model.wrench.active,
-                         mass_matrix=mass_matrix)
+                         mass_matrix=mass_matrix, live=live)
 
     @property
     def _reads_effort(self) -> bool:

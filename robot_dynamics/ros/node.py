@@ -67,6 +67,7 @@ from robot_dynamics.ros.parameters import (
 NODE_NAME = "inverse_dynamics"
 EXECUTABLE = "inverse_dynamics_node"
 WARNING_PERIOD_NS = 1_000_000_000  # throttled warnings: at most one per reason per second
+MATCH_CHECK_PERIOD_NS = 100_000_000  # a new subscriber of ~/torques, the terms, ~/mass_matrix gets them from then on
 SPIN_TIMEOUT = 0.1  # s: how long one spin_once may block, so signals and diagnostics are seen within it
 SHUTDOWN_DEADLINE = 1.5  # s after a signal: if cleanup has not finished by then, leave anyway (the 2 s promise)
 EXIT_CONFIG_ERROR = 2
@@ -95,6 +96,8 @@ class InverseDynamicsNode(Node):
         self._pipeline: FeedforwardPipeline | None = None
         self._output_publishers: dict[str, Publisher] = {}  # output quantity → publisher, created once configured
         self._rest: tuple[tuple[Output, Publisher], ...] = ()  # the published outputs after effort_commands
+        self._matched: tuple[tuple[Output, Publisher], ...] = ()  # those of them with a subscriber, looked up
+        self._next_match_check_ns = 0  # every MATCH_CHECK_PERIOD_NS, not per input: each lookup goes into DDS
         self._description: str | None = None
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diagnostics_period_ns = int(self.config.diagnostics_period * 1e9)
@@ -157,6 +160,10 @@ class InverseDynamicsNode(Node):
                     self.create_publisher, MESSAGE_CLASSES[output.msgtype], output.topic)
         self._effort_commands = self._output_publishers[EFFORT_COMMANDS.quantity]
         self._rest = tuple((o, self._output_publishers[o.quantity]) for o in outputs if o is not EFFORT_COMMANDS)
+        self._refresh_matched()
+
+    def _refresh_matched(self) -> None:
+        self._matched = tuple((o, p) for o, p in self._rest if p.get_subscription_count())
 
     def _on_robot_description(self, msg: String) -> None:
         if self._pipeline is None:
@@ -219,10 +226,9 @@ class InverseDynamicsNode(Node):
         """~/torques, the terms and the mass matrix, to topics with a matched subscriber only: the outputs are
         volatile, so a message no one is matched to is dropped by DDS anyway, and building it (D(q) included)
         would be most of the node's CPU per input."""
-        for output, publisher in self._rest:
-            if publisher.get_subscription_count():
-                D = pipeline.mass_matrix(result) if output.quantity == "mass_matrix" else None
-                publisher.publish(self._encoder.one(output, result, D))
+        for output, publisher in self._matched:
+            D = pipeline.mass_matrix(result) if output.quantity == "mass_matrix" else None
+            publisher.publish(self._encoder.one(output, result, D))
 
     def _reject(self, rejection: Rejection, count: int = 1) -> None:
         self.stats.rejected(rejection, count)
@@ -264,8 +270,12 @@ class InverseDynamicsNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def tick(self) -> None:
-        """Publish /diagnostics when its period is up; called by the spin loop between callbacks."""
+        """Look up the outputs' subscribers and publish /diagnostics when their periods are up; called by the spin
+        loop between callbacks."""
         now = time.monotonic_ns()
+        if now >= self._next_match_check_ns:
+            self._next_match_check_ns = now + MATCH_CHECK_PERIOD_NS
+            self._refresh_matched()
         if now < self._next_diagnostics_ns:
             return
         self._next_diagnostics_ns = now + self._diagnostics_period_ns
