@@ -85,25 +85,27 @@ class Kernel:
 def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
     """Rows (D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum: (6, n) for one state, (6, N, n) for N.
 
-    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape).
+    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block is made
+    zero-filled, so that the kernels need not write the rows of loads the chain does not have.
     """
+    zeroed = out is None
     if q.ndim == 1:
         if out is None:
-            out = np.empty((ROWS, kernel.dof))
+            out = np.zeros((ROWS, kernel.dof))
         else:
             _check_out(out)
-        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out)
+        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, zeroed)
         return out
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
-    out = np.empty((ROWS, q.shape[0], kernel.dof)) if out is None else _check_out(out)
+    out = np.zeros((ROWS, q.shape[0], kernel.dof)) if out is None else _check_out(out)
     if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
         with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
             kernels.inverse_dynamics_parallel(
-                kernel.links, kernel.loads, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0])
+                kernel.links, kernel.loads, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0]), zeroed
             )
     else:
-        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out)
+        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, zeroed)
     return out
 
 

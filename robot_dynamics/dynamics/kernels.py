@@ -324,9 +324,12 @@ def _check_configurations(n, q, out_fits):
 
 # ====================================================================== the terms
 @njit(cache=True, inline="always")
-def _sample_into(links, loads, q, qd, qdd, s, out, work):
+def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
     """out[:, s] ← D q̈ = ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, h = ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, C = −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j,
-    τ_f, Jᵀw and τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them)."""
+    τ_f, Jᵀw and τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them).
+
+    `zeroed`: `out` came zero-filled, so the rows of a load the chain does not have (no friction, no wrench) are
+    left as they are: a large batch's untouched pages then cost nothing."""
     M = _forward_pass(links, q, qd, qdd, s, work, TERMS)
     g = (loads[LOAD_GRAVITY], loads[LOAD_GRAVITY + 1], loads[LOAD_GRAVITY + 2])
     with_wrench, f, m = _wrench_on_base(M, loads)
@@ -334,6 +337,7 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work):
     zero = (0.0, 0.0, 0.0)
     na, fa, nc, fc, y = zero, zero, zero, zero, zero
     mass = 0.0
+    write_friction = not zeroed or _has_friction(loads, links.shape[0])
     for k in range(links.shape[0] - 1, -1, -1):  # the backward running sums over j ≥ i
         omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
         na, fa = _add(na, _load(work, k, WORK_INERTIA)), _add(fa, _load(work, k, WORK_INERTIA + 3))
@@ -349,9 +353,21 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work):
         _put(out, ROW_INERTIA, s, k, inertia)
         _put(out, ROW_CORIOLIS, s, k, coriolis)
         _put(out, ROW_GRAVITY, s, k, gravity)
-        _put(out, ROW_FRICTION, s, k, friction)
-        _put(out, ROW_EXTERNAL, s, k, external)
+        if write_friction:
+            _put(out, ROW_FRICTION, s, k, friction)
+        if with_wrench or not zeroed:
+            _put(out, ROW_EXTERNAL, s, k, external)
         _put(out, ROW_TOTAL, s, k, inertia + coriolis + gravity + friction + external)
+
+
+@njit(cache=True, inline="always")
+def _has_friction(loads, n):
+    """Whether any joint has a friction coefficient (otherwise τ_f is exactly 0 everywhere)."""
+    for k in range(n):
+        at = LOAD_FRICTION + 3 * k
+        if loads[at] != 0.0 or loads[at + 1] != 0.0:
+            return True
+    return False
 
 
 @njit(cache=True, inline="always")
@@ -387,27 +403,28 @@ def _wrench_on_base(M, loads):
 
 
 @njit(cache=True)
-def _samples_into(links, loads, q, qd, qdd, out, work, start, stop):
+def _samples_into(links, loads, q, qd, qdd, out, work, start, stop, zeroed):
     """Samples start..stop−1 of a batch; a call, not inlined, so that parfors never analyses the pass."""
     for s in range(start, stop):
-        _sample_into(links, loads, q, qd, qdd, s, out, work)
+        _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
 
 
 @njit(cache=True)
-def inverse_dynamics(links, loads, work, q, qd, qdd, out):
+def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
     """out (6, n) ← the terms of one state (n,), or out (6, N, n) ← those of N states (N, n), one thread."""
     _check_states(links.shape[0], q, qd, qdd, out)
     for s in range(1 if q.ndim == 1 else q.shape[0]):
-        _sample_into(links, loads, q, qd, qdd, s, out, work)
+        _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
 
 
 @njit(cache=True, parallel=True)
-def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks):
+def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks, zeroed):
     """out (6, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
     _check_states(links.shape[0], q, qd, qdd, out)
     N = q.shape[0]
     for c in prange(chunks):
-        _samples_into(links, loads, q, qd, qdd, out, chunk_work[c], c * N // chunks, (c + 1) * N // chunks)
+        start, stop = c * N // chunks, (c + 1) * N // chunks
+        _samples_into(links, loads, q, qd, qdd, out, chunk_work[c], start, stop, zeroed)
 
 
 # ====================================================================== the mass matrix
