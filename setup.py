@@ -1,10 +1,32 @@
 """ament_python package robot_dynamics; also installs with pip into a plain venv."""
 
+import subprocess
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.develop import develop
+from setuptools.command.install import install
 
 PACKAGE = "robot_dynamics"
+
+
+def warm_numba_cache(where: str) -> None:
+    """Compile the kernels of the package just installed at `where` into numba's disk cache (robot_dynamics.warm),
+    so that the node's first start does not compile them. A failure leaves the compiling to that first start."""
+    subprocess.run([sys.executable, "-m", "robot_dynamics.warm"], cwd=where, check=False)
+
+
+class InstallAndWarm(install):
+    def run(self) -> None:
+        super().run()
+        warm_numba_cache(self.install_lib)
+
+
+class DevelopAndWarm(develop):  # colcon build --symlink-install
+    def run(self) -> None:
+        super().run()
+        warm_numba_cache(self.install_dir)
 
 setup(
     name=PACKAGE,
@@ -25,6 +47,7 @@ setup(
         "sim": ["mujoco"],
     },
     zip_safe=False,
+    cmdclass={"install": InstallAndWarm, "develop": DevelopAndWarm},
     maintainer="robot_dynamics developers",
     maintainer_email="dev@robot-dynamics.local",
     description="Feedforward joint torques with the Lagrange–Euler model: a ROS 2 node, bag tools, closed forms.",

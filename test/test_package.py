@@ -47,6 +47,15 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_install):
         assert executable.is_file() and os.access(executable, os.X_OK), name
 
 
+def test_colcon_build_compiles_the_kernels_into_numbas_cache(colcon_install):
+    """The install step warms numba's disk cache (robot_dynamics.warm), so the node's first start loads, not compiles."""
+    site = next((colcon_install / "lib").glob("python3*/site-packages"))
+    cached = {p.name.split(".")[0] for p in (site / "robot_dynamics" / "dynamics" / "__pycache__").glob("*.nbi")}
+    assert "kernels" in cached, sorted(cached)
+    decoders = list((site / "robot_dynamics" / "cdr" / "__pycache__").glob("decode.*.nbi"))
+    assert decoders, "the CDR decoder's kernel was not cached"
+
+
 def test_the_installed_package_finds_its_default_model(colcon_install):
     site = next((colcon_install / "lib").glob("python3*/site-packages"))
     code = "import robot_dynamics as r; m = r.load_model(r.default_model_path()); print(m.dof, m.joint_names)"

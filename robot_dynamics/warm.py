@@ -1,0 +1,62 @@
+"""Compile every numba kernel once and leave the machine code in numba's disk cache: part of the install.
+
+    python -m robot_dynamics.warm
+
+`./dev` runs it after installing into the venv, and setup.py after a `colcon build` (or pip) install, so that the
+node's first start loads cached kernels instead of compiling them. Each kernel is compiled for the argument types
+the package calls it with: one state and a batch (serial and parallel), with and without an output given.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def warm_up() -> list[str]:
+    """Call each compiled kernel with the argument types of its real callers; the names of what was compiled."""
+    from robot_dynamics.cdr.decode import decode_jointstates
+    from robot_dynamics.cdr.encode import jointstates
+    from robot_dynamics.dynamics import fast
+    from robot_dynamics.feedforward.acceleration import Differentiator
+    from robot_dynamics.sources import default_model_path, load_model
+
+    model = load_model(default_model_path())
+    n = model.dof
+    loaded = model.with_friction(0.1, 0.2).with_wrench([1.0, 0.0, 0.0])
+    for rows in (None, 4, 256):  # one state; a batch too small for the thread pool; one that uses it
+        shape = (n,) if rows is None else (rows, n)
+        z = np.zeros(shape)
+        for m in (model, loaded):
+            terms = m.inverse_dynamics(z, z, z)
+            fast.inverse_dynamics(m.kernel, z, z, z, out=np.zeros((6, *shape)))
+        model.mass_matrix(z)
+        model.tip_jacobian(z)
+        model.tip_pose(z)
+    assert np.isfinite(terms.total).all()
+    d = Differentiator(1.0, n)
+    d.update_one(0, np.zeros(n))
+    d.update(np.arange(1, 4, dtype=np.int64), np.zeros((3, n)))
+    for count in (2, 3):  # (N, size) rows compared as 32-bit words, and as bytes when the size is not a multiple of 4
+        names = ["a"] * count
+        rows = jointstates(np.arange(4), names, position=np.zeros((4, count)), velocity=np.zeros((4, count))).rows()
+        decode_jointstates([r.tobytes() for r in rows] + [rows[0].tobytes()[:-1] + b"\x01"])
+    return ["inverse_dynamics", "mass_matrix", "tip_jacobian", "tip_pose", "differentiator", "cdr decoder"]
+
+
+def main() -> int:
+    t0 = time.perf_counter()
+    try:
+        done = warm_up()
+    except Exception as exc:  # noqa: BLE001 — an install must not fail for this: the first start compiles instead
+        print(f"robot_dynamics.warm: the kernels were not compiled ahead ({type(exc).__name__}: {exc}); the first "
+              "start of the node will compile them", file=sys.stderr)
+        return 1
+    print(f"robot_dynamics.warm: compiled and cached {', '.join(done)} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
