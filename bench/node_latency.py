@@ -237,8 +237,8 @@ TERM_OUTPUTS = {
 
 
 def role_listener(args: argparse.Namespace) -> int:
-    """--listen-terms: take every term topic as bytes (as `ros2 bag record` does), count them per topic; in relay
-    runs the same subscriptions stay idle, so both kinds of run have the same processes."""
+    """--listen-terms: take every term as bytes, counted per topic: the node's ~/terms (or the relay's copy of its
+    input), or every per-term topic (as `ros2 bag record` does; idle in relay runs)."""
     rclpy = init_rclpy()
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -253,7 +253,11 @@ def role_listener(args: argparse.Namespace) -> int:
 
         return on_message
 
-    for topic, kind in TERM_OUTPUTS.items():
+    if args.listen == "terms":  # one topic: the node's ~/terms, or the relay's copy of its input
+        counts = {"terms": 0}
+        for topic in ("/inverse_dynamics/terms", "/relay/terms"):
+            node.create_subscription(JointState, topic, counter("terms"), qos(args.reliability, args.depth), raw=True)
+    for topic, kind in TERM_OUTPUTS.items() if args.listen == "topics" else ():
         msg_type = Float64MultiArray if kind.startswith("std_msgs") else JointState
         node.create_subscription(msg_type, f"/inverse_dynamics/{topic}", counter(topic), qos(args.reliability, args.depth), raw=True)
     executor = make_receiver_executor(args.receiver_executor)
@@ -276,11 +280,14 @@ def role_relay(args: argparse.Namespace) -> int:
     rclpy.init()  # rclpy's own SIGINT/SIGTERM handling: the plain minimal node
     node = rclpy.create_node("relay")
     pub = node.create_publisher(Float64MultiArray, "effort_commands", qos(args.reliability, args.depth))
+    copy = node.create_publisher(JointState, "/relay/terms", qos(args.reliability, args.depth)) if args.listen == "terms" else None
 
     def relay(msg: JointState) -> None:
         out = Float64MultiArray()
         out.data = msg.position
         pub.publish(out)
+        if copy is not None:  # the same second publish the node makes for a consumer of ~/terms
+            copy.publish(msg)
 
     node.create_subscription(JointState, "joint_states", relay, qos(args.reliability, args.depth))
     try:
@@ -324,6 +331,8 @@ def role_command(role: str, args: argparse.Namespace, output: Path, kind: str = 
     cmd = [sys.executable, str(Path(__file__).resolve()), "--role", role, "--output", str(output), "--count", str(args.count),
            "--rate", str(args.rate), "--reliability", args.reliability, "--depth", str(args.depth),
            "--receiver-executor", args.receiver_executor, "--relay-executor", args.relay_executor]
+    if args.listen:
+        cmd += ["--listen-terms", args.listen]
     return cmd + (["--kind", kind] if kind else [])
 
 
@@ -551,15 +560,17 @@ def main() -> int:
     p.add_argument("--executor", choices=("events", "single_threaded"), default="events", help="the node's executor (default events)")
     p.add_argument("--receiver-executor", choices=("single_threaded", "events"), default="events",
                    help="the receiver's executor (the measuring instrument; default events: less overhead of its own)")
-    p.add_argument("--relay-executor", choices=("single_threaded", "events"), default="single_threaded",
-                   help="the relay's executor (default: rclpy's default executor with spin(), the baseline the issue names; "
-                   "events: the node's own EventsExecutor in a spin_once loop)")
+    p.add_argument("--relay-executor", choices=("single_threaded", "events"), default="events",
+                   help="the relay's executor (default events: the node's own EventsExecutor in a spin_once loop, the "
+                   "fastest bare relay rclpy allows here; single_threaded: rclpy's default executor with spin())")
     p.add_argument("--fast-discovery", action="store_true",
                    help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
-    p.add_argument("--listen-terms", dest="listen", action="store_true",
-                   help="add a listener process that takes every term topic (torques, the five terms, the mass matrix) as "
-                   "bytes, as `ros2 bag record` would: the node builds a term topic only for matched subscribers, so "
-                   "without it (the default, the issue's three processes) the term topics cost the node nothing")
+    p.add_argument("--listen-terms", dest="listen", nargs="?", const="terms", default="", choices=("terms", "topics"),
+                   help="add a listener process that takes every term at every input, as bytes: `terms` (the default "
+                   "when given) through the node's ~/terms topic, the one the README recommends — and in relay runs the "
+                   "relay republishes its input on /relay/terms for it, so both do the same I/O —; `topics` through the "
+                   "seven per-term topics (torques, five terms, mass matrix), as `ros2 bag record` would. Without it "
+                   "(the default, the issue's three processes) the term topics cost the node nothing")
     p.add_argument("--terms-decimation", type=int, default=1,
                    help="the node's terms_decimation: term topics for every n-th input (default 1: every input)")
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")

@@ -49,6 +49,7 @@ def configurations() -> dict[str, dict[str, Any]]:
                     params = {"model_file": PANDA_URI, "base_link": "panda_link0", "tip_link": "panda_hand",
                               "joints": PANDA_JOINTS[::-1]}
                 params.update(acceleration_source=source, publish_mass_matrix=True, clamp_to_effort_limits=True)
+                params["max_input_delay"] = 0.0  # the stream's stamps are a clock of its own, not the node's
                 params["differentiation.cutoff_frequency"] = 20.0
                 if loaded:
                     n = 2 if robot == "two_link" else 7

@@ -169,8 +169,6 @@ class Wire:
         n_effort = len(self.boxes["effort"])
         bad_stamp = bad.header.stamp.sec * NS + bad.header.stamp.nanosec
         self.pub.publish(bad)
-        # Time for the node to take the bad input on its own: queued together, the good one would supersede it.
-        self.probe.spin_for(0.2)
         out = self.send(good)  # effort_commands arrive in order: the bad one's would have come first
         assert len(self.boxes["effort"]) == n_effort + 1, "the rejected input produced an effort command"
         assert self._by_stamp("torques", bad_stamp) is None
@@ -293,7 +291,7 @@ def restore(arm) -> Iterator[None]:
             "max_input_age": 0.0,
             "friction.viscous": [0.0],
             "friction.coulomb": [0.0],
-            "only_newest_input": True,
+            "max_input_delay": 0.0,
             "wrench.force": [0.0, 0.0, 0.0],
             "use_sim_time": False,
         }
@@ -413,7 +411,6 @@ def test_messages_older_than_max_input_age(arm, arm_model, restore):
 
 
 def test_diagnostics_count_rejections_by_reason(arm, restore):
-    assert all(r.successful for r in arm.set(only_newest_input=False))  # a burst: every input taken on its own
     before = arm.diagnostics()
     cases = list(BAD_INPUTS)
     for case in cases:
@@ -427,37 +424,23 @@ def test_diagnostics_count_rejections_by_reason(arm, restore):
     assert int(after["messages processed"]) - int(before["messages processed"]) == 1
 
 
-def test_a_backlog_of_inputs_is_answered_for_the_newest_and_the_others_are_counted_as_superseded(arm, arm_model):
-    """300 inputs sent as fast as this process can (far faster than the node computes): inputs that find a newer
-    one waiting are superseded, not computed; the newest is always answered, with the core's numbers; every input
-    the node received is either answered or counted as superseded."""
+def test_an_input_that_reaches_the_node_late_is_rejected_and_the_next_timely_one_is_answered(arm, arm_model, restore):
+    """max_input_delay (5 ms here): an input stamped 50 ms earlier than the stream's usual (a backlog's) is late;
+    the stream's inputs around it are answered as usual (stamps here follow the wall clock, like a publisher's)."""
+    assert all(r.successful for r in arm.set(max_input_delay=0.005))
     names, q, qd, qdd = GOOD
-    before = arm.diagnostics()
-    n_effort = len(arm.boxes["effort"])
-    stamps = [arm.next_stamp() for _ in range(300)]
-    messages = [arm.state(names, [v + 0.001 * k for v in q], qd, qdd, stamp_ns=s) for k, s in enumerate(stamps)]
-    burst = arm.probe.publisher(type(messages[0]), "/joint_states", 1000)
-    arm.probe.wait_for_match(burst, process=arm.process)
-    for msg in messages:
-        burst.publish(msg)
-    arm.probe.spin_until(lambda: arm._by_stamp("torques", stamps[-1]) is not None, what="the newest input's outputs",
-                         process=arm.process)
-    answered = [s for s in stamps if arm._by_stamp("torques", s) is not None]
-    assert answered[-1] == stamps[-1] and len(arm.boxes["effort"]) - n_effort == len(answered)
-    expected = arm_model.inverse_dynamics([v + 0.299 for v in q], qd, qdd).total
-    assert np.allclose(arm._by_stamp("torques", stamps[-1]).effort, expected, atol=TOL, rtol=0)
-    after = arm.diagnostics(received_at_least=int(before["messages received"]) + len(answered))
-    superseded = int(after["rejected: superseded"]) - int(before["rejected: superseded"])
-    received = int(after["messages received"]) - int(before["messages received"])
-    assert superseded >= 1 and received == len(answered) + superseded, (superseded, received, len(answered))
-    arm.probe.node.destroy_publisher(burst)
+    for _ in range(3):  # the usual delay of this stream
+        arm.send(arm.state(names, q, qd, qdd, stamp_ns=time.time_ns()))
+    late = arm.state(names, q, qd, qdd, stamp_ns=time.time_ns() - 50_000_000)
+    out = arm.send_rejected(late, arm.state(names, q, qd, qdd, stamp_ns=time.time_ns()))
+    assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
+    assert "rejected a joint_states message: late: reached the node" in arm.process.output()
 
 
 def test_bytes_that_are_not_a_joint_state_are_rejected_as_undecodable(arm, arm_model):
     """A raw publisher can put any bytes on the topic (rclpy publishes bytes as they are): counted, never a crash."""
     before = arm.diagnostics()
     arm.pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 40)
-    arm.probe.spin_for(0.2)  # taken on its own, not superseded by the next input
     names, q, qd, qdd = GOOD
     out = arm.send(arm.state(*GOOD))
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
@@ -563,7 +546,7 @@ def test_invalid_parameters_are_refused_and_change_nothing(arm, arm_model, resto
 
 
 def test_terms_decimation_publishes_the_terms_of_every_nth_input_and_every_effort_command(arm, arm_model, restore):
-    assert all(r.successful for r in arm.set(terms_decimation=3, only_newest_input=False))  # a burst of inputs
+    assert all(r.successful for r in arm.set(terms_decimation=3))
     try:
         names, q, qd, qdd = GOOD
         n_effort = len(arm.boxes["effort"])

@@ -128,6 +128,8 @@ def node_setup(options: NodeOptions) -> NodeSetup:
         raise ModelError(f"parameter {exc}") from None
     if config.max_input_age > 0:
         notes.append("max_input_age is ignored offline: it compares stamps with the node's clock")
+    if given.get("max_input_delay", 0.0):
+        notes.append("max_input_delay is ignored offline: it compares stamps with the node's clock")
     if config.terms_decimation > 1:
         notes.append("terms_decimation is ignored offline: every input's terms are written")
     topics = []

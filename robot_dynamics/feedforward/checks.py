@@ -37,7 +37,7 @@ class Reason(str, Enum):
     TOO_OLD = "too_old"
     NON_FINITE_RESULT = "non_finite_result"
     UNDECODABLE = "undecodable"  # bytes that are not a JointState (a raw publisher's, or a bag's)
-    SUPERSEDED = "superseded"  # a newer input was already waiting (the node computes only the newest)
+    LATE = "late"  # reached the node later than max_input_delay behind the quickest inputs (an overload's backlog)
     INTERNAL_ERROR = "internal_error"
 
 
@@ -205,6 +205,40 @@ def too_old(stamp_ns: int, now_ns: int, max_age: float) -> Rejection | None:
     if age > max_age:
         return Rejection(Reason.TOO_OLD, f"stamp is {age:.3f} s old, more than max_input_age = {max_age:g} s")
     return None
+
+
+class Lateness:
+    """How much later than usual an input reaches the node: (now − stamp) less the smallest (now − stamp) of the
+    last second or two, on the node's clock.
+
+    No clock needs to agree with the stamps: a bag replayed with its old stamps, a publisher with an offset clock,
+    sim time all give a steady (now − stamp), and only what comes on top of it — an input that waited in a backlog
+    after an overload or a stall — counts. After a jump of the stamps the reference follows within WINDOW_NS.
+    """
+
+    WINDOW_NS = 1_000_000_000  # the smallest delay is kept over two such windows
+
+    def __init__(self) -> None:
+        self._best = [math.inf, math.inf]  # the smallest (now − stamp) of the previous window and of this one
+        self._window_end = -math.inf
+
+    def of(self, stamp_ns: int, now_ns: int) -> float:
+        """The input's lateness in seconds (0 for the quickest input of the window)."""
+        delay = now_ns - stamp_ns
+        if now_ns >= self._window_end:
+            self._best = [self._best[1], math.inf]
+            self._window_end = now_ns + self.WINDOW_NS
+        if delay < self._best[1]:
+            self._best[1] = delay
+        return (delay - min(self._best)) / NS
+
+
+def late(lateness: float, max_delay: float) -> Rejection | None:
+    """An input that reached the node more than max_delay seconds later than the quickest (0 = no limit)."""
+    if max_delay <= 0.0 or lateness <= max_delay:
+        return None
+    return Rejection(Reason.LATE, f"reached the node {lateness * 1e3:.1f} ms later than the quickest inputs, more "
+                     f"than max_input_delay = {max_delay * 1e3:g} ms (a backlog after an overload)")
 
 
 NON_FINITE_RESULT = Rejection(Reason.NON_FINITE_RESULT, "the model's τ is not finite for this state (overflow?)")

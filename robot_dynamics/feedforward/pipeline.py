@@ -26,11 +26,13 @@ from robot_dynamics.feedforward.checks import (
     LAYOUT_REASONS,
     NON_FINITE_RESULT,
     JointMatcher,
+    Lateness,
     Layout,
     Reason,
     Rejection,
     Tally,
     finite_rows,
+    late,
     non_finite,
     output_order,
     too_old,
@@ -51,6 +53,7 @@ class PipelineSettings:
     cutoff_hz: float = 50.0
     clamp_to_effort_limits: bool = True
     max_input_age: float = 0.0  # s; 0 = no limit (the node's clock: not applied offline)
+    max_input_delay: float = 0.0  # s beyond the quickest inputs' delay; 0 = no limit (not applied offline)
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,7 @@ class FeedforwardPipeline:
         self._reader = JointStateReader()
         self._settings = settings or PipelineSettings()
         self._differentiator = Differentiator(self._settings.cutoff_hz, model.dof)
+        self._lateness = Lateness()
         self._model = model
         self._limits_for(model)
 
@@ -176,7 +180,8 @@ class FeedforwardPipeline:
         return self.evaluate_one(values, now_ns)
 
     def evaluate_one(self, values: JointStateValues, now_ns: int | None = None) -> Evaluation | Rejection:
-        """Check, match, find q̈, compute every term; `now_ns` (the node's clock) is needed for max_input_age."""
+        """Check, match, find q̈, compute every term; `now_ns` (the node's clock) is needed for max_input_age and
+        max_input_delay."""
         reads_effort = self._reads_effort
         lengths = (len(values.position), len(values.velocity), len(values.effort))
         layout = self.matcher.layout(values.names, lengths, reads_effort)
@@ -189,7 +194,9 @@ class FeedforwardPipeline:
         if bad is not None:
             return bad
         if now_ns is not None:
-            old = too_old(values.stamp_ns, now_ns, self._settings.max_input_age)
+            s = self._settings
+            old = too_old(values.stamp_ns, now_ns, s.max_input_age) or late(
+                self._lateness.of(values.stamp_ns, now_ns), s.max_input_delay)
             if old is not None:
                 return old
         source = self._settings.acceleration_source

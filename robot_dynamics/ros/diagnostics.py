@@ -52,15 +52,14 @@ class Throttle:
         self._last: dict[str, int] = {}
         self._held: Counter[str] = Counter()
 
-    def allow(self, key: str, now_ns: int, count: int = 1) -> int | None:
-        """None: stay quiet. Otherwise warn now; the number is how many were held back since the last warning.
-        `count`: how many events this call stands for (the ones beyond the first are held back, if it warns)."""
+    def allow(self, key: str, now_ns: int) -> int | None:
+        """None: stay quiet. Otherwise warn now; the number is how many were held back since the last warning."""
         last = self._last.get(key)
         if last is not None and now_ns - last < self.period_ns:
-            self._held[key] += count
+            self._held[key] += 1
             return None
         self._last[key] = now_ns
-        held = self._held.pop(key, 0) + count - 1
+        held = self._held.pop(key, 0)
         return held
 
 
@@ -94,11 +93,11 @@ class NodeStatistics:
         self._clamped_at_start = 0
 
     # -------------------------------------------------------------- the 1 kHz path
-    def received(self, count: int = 1) -> None:
-        self.counts.received += count
+    def received(self) -> None:
+        self.counts.received += 1
 
-    def rejected(self, rejection: Rejection, count: int = 1) -> None:
-        self.counts.rejected[rejection.reason] += count
+    def rejected(self, rejection: Rejection) -> None:
+        self.counts.rejected[rejection.reason] += 1
         self.counts.last_rejection = rejection
 
     def processed(self, clamped: NDArray[np.bool_], compute_ns: int, callback_ns: int) -> None:

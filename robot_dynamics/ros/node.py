@@ -183,10 +183,9 @@ class InverseDynamicsNode(Node):
         stats, pipeline = self.stats, self._pipeline
         assert pipeline is not None  # subscribed only once it exists
         stats.received()
-        if self.config.only_newest_input:
-            raw = self._newest(raw)
         try:
-            now_ns = self.get_clock().now().nanoseconds if pipeline.settings.max_input_age > 0.0 else None
+            timed = pipeline.settings.max_input_age > 0.0 or pipeline.settings.max_input_delay > 0.0
+            now_ns = self.get_clock().now().nanoseconds if timed else None
             result = pipeline.evaluate_serialized(raw, now_ns)
             if isinstance(result, Rejection):
                 self._reject(result)
@@ -205,23 +204,6 @@ class InverseDynamicsNode(Node):
         except Exception as exc:  # noqa: BLE001 — one bad message must never take the node down
             self._reject(Rejection(Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
 
-    def _newest(self, raw: bytes) -> bytes:
-        """The newest waiting input (this one if none is waiting); the older ones are counted as superseded.
-
-        After an overload (a burst, a stalled process) the queue holds inputs whose feedforward is already late:
-        a controller is better served by the command for the newest state than by catching up on old ones.
-        """
-        newer = 0
-        subscription = self._joint_states
-        with subscription.handle:
-            while (taken := subscription.handle.take_message(JointState, True)) is not None:
-                raw, newer = taken[0], newer + 1
-        if newer:
-            self.stats.received(newer)
-            self._reject(Rejection(Reason.SUPERSEDED, "a newer input was already waiting: only the newest of a "
-                                   "backlog is computed (only_newest_input)"), newer)
-        return raw
-
     def _publish_the_rest(self, result: Evaluation, pipeline: FeedforwardPipeline) -> None:
         """~/torques, the terms and the mass matrix, to topics with a matched subscriber only: the outputs are
         volatile, so a message no one is matched to is dropped by DDS anyway, and building it (D(q) included)
@@ -230,9 +212,9 @@ class InverseDynamicsNode(Node):
             D = pipeline.mass_matrix(result) if output.quantity == "mass_matrix" else None
             publisher.publish(self._encoder.one(output, result, D))
 
-    def _reject(self, rejection: Rejection, count: int = 1) -> None:
-        self.stats.rejected(rejection, count)
-        held = self._throttle.allow(rejection.reason.value, time.monotonic_ns(), count)
+    def _reject(self, rejection: Rejection) -> None:
+        self.stats.rejected(rejection)
+        held = self._throttle.allow(rejection.reason.value, time.monotonic_ns())
         if held is not None:
             more = f" ({held} more for this reason since the last warning)" if held else ""
             self.get_logger().warn(f"rejected a joint_states message: {rejection}{more}")
@@ -289,6 +271,7 @@ class InverseDynamicsNode(Node):
         settings_line = (
             f"acceleration_source {c.acceleration_source}{cutoff}"
             f", clamp_to_effort_limits {str(c.clamp_to_effort_limits).lower()}, max_input_age {c.max_input_age:g} s"
+            f", max_input_delay {c.max_input_delay:g} s"
             f", terms_decimation {c.terms_decimation}, executor {c.executor}"
         )
         waiting = "" if pipeline is not None else f"the model on {self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)}"

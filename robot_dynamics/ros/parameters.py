@@ -162,8 +162,10 @@ DECLARATIONS = (
                 "are counted.", runtime=True),
     Declaration("max_input_age", "double", 0.0, "Reject inputs older than this by the node's clock, s (0: no limit).",
                 runtime=True, range=(0.0, 86400.0)),
-    Declaration("only_newest_input", "bool", True, "When several inputs are waiting, compute only the newest; the "
-                "others are rejected as superseded (no command for a stale state after an overload).", runtime=True),
+    Declaration("max_input_delay", "double", 0.0, "Reject inputs that reach the node more than this later than "
+                "the quickest ones (now − stamp on the node's clock, less its smallest value of the last second or "
+                "two), s (0: no limit): after an overload, no command for a stale state. Needs stamps that advance "
+                "with the node's clock.", runtime=True, range=(0.0, 3600.0)),
     Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
                 "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000)),
 )
@@ -207,6 +209,7 @@ class Config:
             cutoff_hz=self.differentiation.cutoff_frequency,
             clamp_to_effort_limits=self.clamp_to_effort_limits,
             max_input_age=self.max_input_age,
+            max_input_delay=self.max_input_delay,
         )
 
     def applied_to(self, model: RobotModel) -> RobotModel:
