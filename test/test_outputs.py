@@ -23,7 +23,9 @@ from robot_dynamics.feedforward.outputs import (
     EFFORT_COMMANDS,
     FLOAT64_MULTI_ARRAY,
     JOINT_STATE,
+    JOINT_TRAJECTORY,
     OUTPUTS,
+    PER_INPUT,
     TERMS,
     Encoder,
     When,
@@ -47,6 +49,7 @@ ALL_TOPICS = {
     "~/friction",
     "~/external",
     "~/mass_matrix",
+    "~/joint_trajectory",
 }
 
 
@@ -88,6 +91,8 @@ def test_the_table_lists_every_output_once_effort_commands_first():
     types = {o.quantity: o.msgtype for o in OUTPUTS}
     assert types["effort_commands"] == types["mass_matrix"] == FLOAT64_MULTI_ARRAY
     assert {types[q] for q in ("torques", *TERMS)} == {JOINT_STATE}
+    assert types["joint_trajectory"] == JOINT_TRAJECTORY and [o.when for o in OUTPUTS if o not in PER_INPUT] == [
+        When.TRAJECTORY]
     for o in OUTPUTS:
         assert o.content and (o.topic == "effort_commands" or o.topic == f"~/{o.quantity}")
         cls = MESSAGE_CLASSES[o.msgtype]
@@ -160,7 +165,7 @@ def test_the_nodes_encoding_deserializes_to_exactly_the_oracles_messages(panda):
         ev = evaluate(p, state_msg(model.joint_names, *arrays, stamp_ns=k * 123_456_789_987 + 3, frame_id=frame_id))
         expected = oracle.model_outputs(ev, p, with_mass_matrix=True)
         got = decoded(encoder, p, ev, mass_matrix=True)
-        assert set(got) == set(expected) == {o.quantity for o in OUTPUTS}
+        assert set(got) == set(expected) == {o.quantity for o in PER_INPUT}
         for quantity, msg in got.items():
             assert msg == expected[quantity], (k, quantity)
 
@@ -192,7 +197,7 @@ def test_encoder_many_rows_are_encoder_one_messages(panda, source):
     runs = result.runs()
     assert len(runs) == 6 and sum(part.count for part in runs) == 39  # "", base (10), tool, "", base, tool
     outputs = batch.outputs(True)
-    assert {o.quantity for o in outputs} == {o.quantity for o in OUTPUTS} - {"external"}
+    assert {o.quantity for o in outputs} == {o.quantity for o in PER_INPUT} - {"external"}
     for part in runs:
         for stamps in (stamp_column(part.stamp_ns), None):  # a column shared by every topic, or each its own
             for output in outputs:

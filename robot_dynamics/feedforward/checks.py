@@ -174,14 +174,16 @@ def output_order(model_joints: Sequence[str], joints: Sequence[str]) -> Index:
 
 
 # ---------------------------------------------------------------------------------------------- numbers
-def non_finite(model_joints: Sequence[str], q: Vector, qd: Vector, qdd: Vector | None) -> Rejection | None:
-    """A Rejection naming the joints whose q, q̇ or q̈ (the model's joints only) is NaN or Inf; None if all finite."""
+def non_finite(model_joints: Sequence[str], q: Vector, qd: Vector, qdd: Vector | None,
+               labels: tuple[str, str, str] = ("position", "velocity", "effort (q̈)")) -> Rejection | None:
+    """A Rejection naming the joints whose q, q̇ or q̈ (the model's joints only) is NaN or Inf; None if all finite.
+    `labels` name the three fields as the input calls them."""
     # One sum is finite only if every value is (NaN and Inf propagate): the common case costs one check, not three.
     # A finite sum of huge values can still overflow, so a non-finite sum only means "look closer".
     total = q.sum() + qd.sum() + (qdd.sum() if qdd is not None else 0.0)
     if math.isfinite(total):
         return None
-    for field_name, values in (("position", q), ("velocity", qd), ("effort (q̈)", qdd)):
+    for field_name, values in zip(labels, (q, qd, qdd)):
         if values is not None and not np.isfinite(values).all():
             bad = [model_joints[k] for k in np.flatnonzero(~np.isfinite(values))]
             return Rejection(Reason.NON_FINITE, f"{field_name} of {quoted(bad)} is NaN or Inf")

@@ -26,7 +26,9 @@ from robot_dynamics.cdr.encode import (
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
+JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 INPUT_TOPIC = "joint_states"
+TRAJECTORY_INPUT_TOPIC = "joint_trajectory"
 ROBOT_DESCRIPTION_TOPIC = "robot_description"
 
 
@@ -37,6 +39,7 @@ class When(str, Enum):
     FRICTION = "when friction is configured"
     WRENCH = "when a tip wrench is configured"
     MASS_MATRIX = "when publish_mass_matrix is true"
+    TRAJECTORY = "for every joint_trajectory input"  # not per JointState: see robot_dynamics.feedforward.trajectory
 
 
 @dataclass(frozen=True)
@@ -68,15 +71,19 @@ OUTPUTS = (
     Output("external", "~/external", JOINT_STATE, When.WRENCH, "effort = +Jᵀw (unclamped)"),
     Output("mass_matrix", "~/mass_matrix", FLOAT64_MULTI_ARRAY, When.MASS_MATRIX,
            "D(q), row-major, `layout.dim` = rows (stride n²), cols (stride n)"),
+    Output("joint_trajectory", "~/joint_trajectory", JOINT_TRAJECTORY, When.TRAJECTORY,
+           "the joint_trajectory input with every point's effort = τ as commanded (command_terms, clamped)"),
 )
 BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
+JOINT_TRAJECTORY_OUTPUT = BY_QUANTITY["joint_trajectory"]
+PER_INPUT = tuple(o for o in OUTPUTS if o.when is not When.TRAJECTORY)  # one message per JointState input
 
 
 def published(*, friction: bool, wrench: bool, mass_matrix: bool) -> tuple[Output, ...]:
     """The outputs in publishing order (effort_commands first) for this configuration."""
     on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix}
-    return tuple(o for o in OUTPUTS if on[o.when])
+    return tuple(o for o in PER_INPUT if on[o.when])
 
 
 def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = None) -> dict[str, NDArray[np.float64]]:

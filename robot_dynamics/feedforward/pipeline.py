@@ -36,7 +36,7 @@ from robot_dynamics.feedforward.checks import (
     too_old,
     undecodable,
 )
-from robot_dynamics.feedforward.outputs import Output, published
+from robot_dynamics.feedforward.outputs import TERMS, Output, published
 from robot_dynamics.model import RobotModel, Terms
 
 Vector = NDArray[np.float64]
@@ -51,6 +51,11 @@ class PipelineSettings:
     cutoff_hz: float = 50.0
     clamp_to_effort_limits: bool = True
     max_input_age: float = 0.0  # s; 0 = no limit (the node's clock: not applied offline)
+    command_terms: tuple[str, ...] = TERMS  # the terms summed into the command, in TERMS order
+
+    @property
+    def all_terms(self) -> bool:
+        return set(self.command_terms) == set(TERMS)
 
 
 @dataclass(frozen=True)
@@ -62,7 +67,7 @@ class Evaluation:
     position: Vector
     velocity: Vector
     acceleration: Vector
-    command: Vector  # τ as commanded: the total, clamped to the effort limits when clamping is on
+    command: Vector  # τ as commanded: the command_terms' sum, clamped to the effort limits when clamping is on
     terms: Terms  # unclamped
     clamped: NDArray[np.bool_]  # which joints the clamp changed
     q_model: Vector  # q in the model's order (for the mass matrix)
@@ -122,6 +127,7 @@ class FeedforwardPipeline:
         self.joint_names = [model.joint_names[k] for k in self.out]
         self._reader = JointStateReader()
         self._settings = settings or PipelineSettings()
+        self._all_terms = self._settings.all_terms  # kept: the 1 kHz path asks for every input
         self._differentiator = Differentiator(self._settings.cutoff_hz, model.dof)
         self._model = model
         self._limits_for(model)
@@ -152,6 +158,7 @@ class FeedforwardPipeline:
     def settings(self, settings: PipelineSettings) -> None:
         old = self._settings
         self._settings = settings
+        self._all_terms = settings.all_terms
         if settings.cutoff_hz != old.cutoff_hz or settings.acceleration_source != old.acceleration_source:
             # A new filter or a new source: the old filter state describes a different signal.
             self._differentiator = Differentiator(settings.cutoff_hz, self._model.dof)
@@ -219,7 +226,7 @@ class FeedforwardPipeline:
         q_model = q
         if self._reorder:
             terms, q, qd, qdd = self._reordered(terms), q[self.out], qd[self.out], qdd[self.out]
-        command, clamped = self._clamp(terms.total)
+        command, clamped = self._clamp(self._commanded(terms))
         return Evaluation(values.stamp_ns, values.frame_id, q, qd, qdd, command, terms, clamped, q_model)
 
     def mass_matrix(self, evaluation: Evaluation) -> NDArray[np.float64]:
@@ -227,12 +234,47 @@ class FeedforwardPipeline:
         D = self._model.mass_matrix(evaluation.q_model)
         return D[np.ix_(self.out, self.out)] if self._reorder else D
 
+    # ------------------------------------------------------------------ states given as arrays
+    def evaluate_states(self, q: Vector, qd: Vector, qdd: Vector, tally: Tally,
+                        labels: tuple[str, str, str] = ("position", "velocity", "acceleration")) -> BatchEvaluation:
+        """N states with q̈ given — a trajectory's points —, arrays (N, n) in the model's joint order: the batch
+        path's checks on the numbers, model call, command terms and clamp; never the differentiator. `labels`
+        name the three fields in a rejection's detail."""
+        finite = finite_rows(q, qd, qdd)
+        for row in np.flatnonzero(~finite).tolist():
+            rejection = non_finite(self.matcher.model_joints, q[row], qd[row], qdd[row], labels)
+            if rejection is None:  # the screen and the single check disagree: trust the single check
+                finite[row] = True
+            else:
+                tally.add(rejection)
+        accepted = np.flatnonzero(finite).astype(np.int64)
+        rows = len(q)
+        return self._compute(accepted, np.zeros(rows, dtype=np.int64), [""], np.zeros(rows, dtype=np.int64), q, qd,
+                             qdd, tally, False)
+
+    def gravity_command(self, q_model: Vector) -> Vector:
+        """C(q) at a configuration (model order) as a command: in the output order and clamped — what holds the
+        arm where it is (friction is zero at rest; the tip wrench is left out)."""
+        zero = np.zeros_like(q_model)
+        gravity = self._model.inverse_dynamics(q_model, zero, zero).gravity
+        return self._clamp(gravity[self.out] if self._reorder else gravity)[0]
+
     # ------------------------------------------------------------------ shared by both paths
     def _reordered(self, terms: Terms) -> Terms:
         """The terms in the output order (last axis), the kernel's total carried along rather than added again."""
         o = self.out
         return Terms(terms.inertia[..., o], terms.coriolis[..., o], terms.gravity[..., o], terms.friction[..., o],
                      terms.external[..., o], terms.total[..., o])
+
+    def _commanded(self, terms: Terms) -> Vector:
+        """The command before clamping: the kernel's total, or the sum of the selected command_terms."""
+        if self._all_terms:
+            return terms.total
+        selected = [getattr(terms, t) for t in TERMS if t in self._settings.command_terms]
+        command = selected[0].copy()
+        for term in selected[1:]:
+            command += term
+        return command
 
     def _clamp(self, total: Vector) -> tuple[Vector, NDArray[np.bool_]]:
         """τ as commanded and which entries the clamp changed; (n,) or (N, n)."""
@@ -346,7 +388,7 @@ class FeedforwardPipeline:
             o = self.out
             terms, q, qd, qdd = self._reordered(terms), q[:, o], qd[:, o], qdd[:, o]
             D = None if D is None else D[:, o][:, :, o]
-        command, clamped = self._clamp(terms.total)
+        command, clamped = self._clamp(self._commanded(terms))
         return BatchEvaluation(accepted, layout[accepted], frame_ids, stamp[accepted], q, qd, qdd, command, terms,
                                clamped, D)
 

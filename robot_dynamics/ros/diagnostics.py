@@ -6,6 +6,7 @@ arguments (monotonic nanoseconds), so the counters are testable without a clock.
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -87,6 +88,7 @@ class NodeStatistics:
         self.joint_names = list(joint_names)
         self.compute = TimingWindow()  # input received → effort_commands published
         self.callback = TimingWindow()  # the whole callback, every output published
+        self.last_processed_ns = 0  # monotonic time of the last processed input (the input timeout's reference)
         self._period_start_ns: int | None = None
         self._received_at_start = 0
         self._rejected_at_start = 0
@@ -102,6 +104,7 @@ class NodeStatistics:
 
     def processed(self, clamped: NDArray[np.bool_], compute_ns: int, callback_ns: int) -> None:
         self.counts.processed += 1
+        self.last_processed_ns = time.monotonic_ns()
         if clamped.any():
             self.counts.clamped_messages += 1
             for k in np.flatnonzero(clamped):

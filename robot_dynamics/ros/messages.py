@@ -12,14 +12,15 @@ import numpy as np
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
+from trajectory_msgs.msg import JointTrajectory
 
 from robot_dynamics.cdr import CdrError
 from robot_dynamics.cdr.decode import JointStateValues
 from robot_dynamics.feedforward.checks import NS, quoted
-from robot_dynamics.feedforward.outputs import FLOAT64_MULTI_ARRAY, JOINT_STATE
+from robot_dynamics.feedforward.outputs import FLOAT64_MULTI_ARRAY, JOINT_STATE, JOINT_TRAJECTORY
 
 Vector = NDArray[np.float64]
-MESSAGE_CLASSES = {JOINT_STATE: JointState, FLOAT64_MULTI_ARRAY: Float64MultiArray}
+MESSAGE_CLASSES = {JOINT_STATE: JointState, FLOAT64_MULTI_ARRAY: Float64MultiArray, JOINT_TRAJECTORY: JointTrajectory}
 
 
 def deserialized_values(raw: bytes) -> JointStateValues:

@@ -22,6 +22,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -44,8 +45,10 @@ from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.outputs import (
     EFFORT_COMMANDS,
     INPUT_TOPIC,
+    JOINT_TRAJECTORY,
     OUTPUTS,
     ROBOT_DESCRIPTION_TOPIC,
+    TRAJECTORY_INPUT_TOPIC,
     Encoder,
     Output,
 )
@@ -63,6 +66,8 @@ from robot_dynamics.ros.parameters import (
     help_text,
     unknown,
 )
+from robot_dynamics.ros.timeout import CommandTimeout
+from robot_dynamics.ros.trajectory import TrajectoryAnnotator
 
 NODE_NAME = "inverse_dynamics"
 EXECUTABLE = "inverse_dynamics_node"
@@ -96,6 +101,9 @@ class InverseDynamicsNode(Node):
         self._output_publishers: dict[str, Publisher] = {}  # output quantity → publisher, created once configured
         self._rest: tuple[tuple[Output, Publisher], ...] = ()  # the published outputs after effort_commands
         self._description: str | None = None
+        self.last_evaluation: Evaluation | None = None  # the last processed input (the timeout policies use it)
+        self._timeout = CommandTimeout(self)
+        self._trajectories: TrajectoryAnnotator | None = None
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diagnostics_period_ns = int(self.config.diagnostics_period * 1e9)
         self._next_diagnostics_ns = time.monotonic_ns()
@@ -129,6 +137,8 @@ class InverseDynamicsNode(Node):
         # JointState object that the pipeline would take apart again.
         self._joint_states = self._qos_overridable(self.create_subscription, JointState, INPUT_TOPIC,
                                                    self._on_joint_state, raw=True)
+        self._trajectories = TrajectoryAnnotator(self, self._throttle)
+        self._timeout.configure(config)
         if config.gravity is None:
             # Show the model file's gravity as the parameter's value, so `ros2 param get` tells the truth.
             self.set_parameters([Parameter("gravity", value=[float(g) for g in model.gravity])])
@@ -184,6 +194,7 @@ class InverseDynamicsNode(Node):
                 return
             self._effort_commands.publish(self._encoder.one(EFFORT_COMMANDS, result))
             t1 = time.perf_counter_ns()
+            self.last_evaluation = result
             self._terms_countdown -= 1
             if self._terms_countdown <= 0:
                 self._terms_countdown = self.config.terms_decimation
@@ -241,6 +252,7 @@ class InverseDynamicsNode(Node):
         self.config = config
         if self._pipeline is not None:
             self._ensure_publishers()
+            self._timeout.configure(config)
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ diagnostics
@@ -261,13 +273,38 @@ class InverseDynamicsNode(Node):
             f"acceleration_source {c.acceleration_source}{cutoff}"
             f", clamp_to_effort_limits {str(c.clamp_to_effort_limits).lower()}, max_input_age {c.max_input_age:g} s"
             f", terms_decimation {c.terms_decimation}, executor {c.executor}"
+            f", command_terms {'+'.join(c.settings().command_terms)}"
         )
         waiting = "" if pipeline is not None else f"the model on {self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)}"
         level, message, pairs = self.stats.status(now_ns, model_line=model_line, settings_line=settings_line,
                                                   waiting_for=waiting)
+        level, message, pairs = self._timeout.report(level, message, pairs)
+        if self._trajectories is not None:
+            pairs += self._trajectories.pairs()
         hardware_id = pipeline.model.source if pipeline is not None else ""
         name = f"{self.get_fully_qualified_name()}: inverse dynamics"
         return diagnostic_array(self.get_clock().now().to_msg(), name, hardware_id, level, message, pairs)
+
+
+    # ------------------------------------------------------------------ for the timeout and the trajectories
+    @property
+    def pipeline(self) -> FeedforwardPipeline | None:
+        return self._pipeline
+
+    def publish_command(self, command: np.ndarray) -> None:
+        """`command` on effort_commands (the timeout policies), encoded as the last input's command was."""
+        assert self.last_evaluation is not None
+        self._effort_commands.publish(self._encoder.one(EFFORT_COMMANDS, replace(self.last_evaluation,
+                                                                                 command=command)))
+
+    def wait_for_command_acks(self, timeout: float) -> None:
+        from rclpy.duration import Duration
+
+        self._effort_commands.wait_for_all_acked(Duration(seconds=timeout))
+
+    def at_shutdown(self) -> None:
+        """What the node does once as it stops (the timeout policy, when input_timeout is set)."""
+        self._timeout.at_shutdown()
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -281,7 +318,9 @@ def _warm_up(model: RobotModel, mass_matrix: bool = False) -> None:
 
 
 def topics_help() -> str:
-    lines = [f"  {INPUT_TOPIC} (input)  [sensor_msgs/msg/JointState]: q, q̇ (and q̈ in effort: acceleration_source)"]
+    lines = [f"  {INPUT_TOPIC} (input)  [sensor_msgs/msg/JointState]: q, q̇ (and q̈ in effort: acceleration_source)",
+             f"  {TRAJECTORY_INPUT_TOPIC} (input)  [{JOINT_TRAJECTORY}]: points with positions, velocities and "
+             "accelerations for every model joint"]
     lines += [f"  {o.topic}  [{o.msgtype}, {o.when.value}]: {o.content}" for o in OUTPUTS]
     return "\n".join(lines)
 
@@ -402,6 +441,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         gc.freeze()
         return spin_until_stopped(node, executor, stop)
     finally:
+        if node is not None and node.context.ok() and node.fatal_error is None:
+            try:
+                node.at_shutdown()
+            except Exception as exc:  # noqa: BLE001 — stopping must go on whatever this does
+                print(f"{EXECUTABLE}: warning: at shutdown: {exc}", file=sys.stderr)
         shut_down(node, executor)
 
 

@@ -18,7 +18,9 @@ import numpy as np
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.acceleration import AccelerationSource
+from robot_dynamics.feedforward.outputs import TERMS
 from robot_dynamics.feedforward.pipeline import PipelineSettings
+from robot_dynamics.feedforward.timeout import TimeoutPolicy
 from robot_dynamics.model import RobotModel
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
@@ -47,6 +49,7 @@ class Declaration:
     length: int | None = None  # exact number of values of a double_array
     per_joint: bool = False  # 1 value for every joint, or one per joint (model order)
     nonnegative: bool = False
+    members: tuple[str, ...] = ()  # a string_array's allowed items: at least one, each at most once
 
     @property
     def constraints(self) -> str:
@@ -54,6 +57,8 @@ class Declaration:
         parts = []
         if self.choices:
             parts.append(" | ".join(self.choices))
+        if self.members:
+            parts.append(f"one or more of {', '.join(self.members)}")
         if self.length is not None:
             parts.append(f"{self.length} numbers")
         if self.per_joint:
@@ -76,6 +81,8 @@ class Declaration:
         if self.range is not None and not self.range[0] <= value <= self.range[1]:
             raise ConfigError(f"parameter {self.name} must be within {self.range[0]:g} … {self.range[1]:g}; "
                               f"got {value!r}")
+        if self.members:
+            _check_members(self, value)
         if self.type == "double_array":
             v = np.asarray(value, dtype=float)
             if self.length is not None and len(v) != self.length:
@@ -87,6 +94,15 @@ class Declaration:
             if self.nonnegative and (v < 0).any():
                 raise ConfigError(f"parameter {self.name} must be ≥ 0, got {list(value)}")
         return value
+
+
+def _check_members(d: Declaration, value: tuple[str, ...]) -> None:
+    unknown_items = [v for v in value if v not in d.members]
+    if unknown_items or not value or len(set(value)) != len(value):
+        what = f"unknown {', '.join(map(repr, unknown_items))}" if unknown_items else (
+            "none given" if not value else "a name repeated")
+        raise ConfigError(f"parameter {d.name} must list one or more of {', '.join(d.members)}, each once; "
+                          f"got {list(value)} ({what})")
 
 
 def _typed(d: Declaration, value: Any) -> Any:
@@ -162,6 +178,16 @@ DECLARATIONS = (
                 "are counted.", runtime=True),
     Declaration("max_input_age", "double", 0.0, "Reject inputs older than this by the node's clock, s (0: no limit).",
                 runtime=True, range=(0.0, 86400.0)),
+    Declaration("command_terms", "string_array", TERMS, "The terms summed into effort_commands (and ~/torques' "
+                "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.", runtime=True,
+                members=TERMS),
+    Declaration("input_timeout", "double", 0.0, "Seconds without a valid joint_states input after which "
+                "timeout_policy applies, and at shutdown (0: off).", runtime=True, range=(0.0, 3600.0)),
+    Declaration("timeout_policy", "string", "gravity", "What effort_commands carries after input_timeout: hold "
+                "(the last command), gravity (C(q) at the last position), zero, or stop (nothing is published).",
+                runtime=True, choices=tuple(p.value for p in TimeoutPolicy)),
+    Declaration("timeout_period", "double", 0.01, "Seconds between timeout checks, and between the policy's "
+                "commands while the input is missing.", runtime=True, range=(0.001, 1.0)),
     Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
                 "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000)),
 )
@@ -205,6 +231,7 @@ class Config:
             cutoff_hz=self.differentiation.cutoff_frequency,
             clamp_to_effort_limits=self.clamp_to_effort_limits,
             max_input_age=self.max_input_age,
+            command_terms=tuple(t for t in TERMS if t in self.command_terms),
         )
 
     def applied_to(self, model: RobotModel) -> RobotModel:
