@@ -21,8 +21,10 @@ def plot_terms(
     joint_names: Sequence[str],
     q: np.ndarray | None = None,
     title: str = "",
+    measured: np.ndarray | None = None,
 ) -> Path:
-    """One panel per joint: τ and its inertia, Coriolis/centrifugal and gravity terms over t (and q on a twin axis)."""
+    """One panel per joint: τ and its inertia, Coriolis/centrifugal and gravity terms over t (and q on a twin axis);
+    `measured` (N, n), NaN where there is none: the measured torque beside the model's τ, with the residual's RMS."""
     import matplotlib
 
     matplotlib.use("Agg")  # no display: always write the file
@@ -32,6 +34,10 @@ def plot_terms(
     fig, axes = plt.subplots(n, 1, figsize=(PANEL_SIZE[0], PANEL_SIZE[1] * n), sharex=True, squeeze=False)
     for k, ax in enumerate(axes[:, 0]):
         ax.plot(t, terms.total[:, k], color="black", lw=1.8, label="τ (total)")
+        if measured is not None and np.isfinite(measured[:, k]).any():
+            error = measured[:, k] - terms.total[:, k]
+            rms = float(np.sqrt(np.nanmean(error**2)))
+            ax.plot(t, measured[:, k], color="tab:red", lw=0.9, alpha=0.8, label=f"τ measured (residual RMS {rms:.3g})")
         ax.plot(t, terms.inertia[:, k], lw=1.2, label=r"inertia $D(q)\ddot{q}$")
         ax.plot(t, terms.coriolis[:, k], lw=1.2, label=r"Coriolis/centrifugal $h(q,\dot{q})$")
         ax.plot(t, terms.gravity[:, k], lw=1.2, label=r"gravity $C(q)$")
@@ -44,7 +50,7 @@ def plot_terms(
             twin = ax.twinx()
             twin.plot(t, q[:, k], color="gray", lw=0.8, ls=":", label="q")
             twin.set_ylabel("q (rad / m)", color="gray")
-        if k == 0:
+        if k == 0 or measured is not None:  # each panel has its own residual
             ax.legend(loc="upper right", fontsize=7, ncol=2)
     axes[-1, 0].set_xlabel("t (s)")
     if title:

@@ -19,12 +19,10 @@ place and moved there only when it is complete, so a bag at OUT is never a broke
 from __future__ import annotations
 
 import math
-import queue
 import sys
-import threading
 import time
+from collections.abc import Sequence
 from contextlib import closing
-from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -33,20 +31,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter, qos_profile
+from robot_dynamics.bags.reading import BATCH_SIZE, batches, read_and_decode
+from robot_dynamics.bags.residuals import Residuals, effort_is_not_acceleration, measured_effort
+from robot_dynamics.bags.signals import GracefulStop
+from robot_dynamics.bags.sinks import CsvSink, PlotData, Progress, StagedPath
+from robot_dynamics.bags.trajectories import TrajectoryReport, TrajectoryWriter, trajectory_connections
+from robot_dynamics.bags.trajectories import summary as trajectory_summary
 from robot_dynamics.cdr.decode import decode_jointstates
 from robot_dynamics.cdr.encode import stamp_column
+from robot_dynamics.errors import ModelError
+from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.checks import Tally
 from robot_dynamics.feedforward.outputs import JOINT_STATE, Encoder, Output
 from robot_dynamics.feedforward.pipeline import BatchEvaluation, FeedforwardPipeline
-from robot_dynamics.bags.signals import GracefulStop
-from robot_dynamics.bags.sinks import CsvSink, PlotData, Progress, StagedPath
 from robot_dynamics.files import writable_path
-from robot_dynamics.errors import ModelError
 
 DEFAULT_TOPIC = "/joint_states"
 DEFAULT_NODE = "/inverse_dynamics"
-BATCH_SIZE = 16384  # messages per batch: large enough for the bulk paths, small enough for a prompt Ctrl-C
-READ_AHEAD = 2  # batches read ahead of the one being processed
 EXIT_INTERRUPTED = 130
 
 Rows = NDArray[np.uint8]
@@ -65,6 +66,7 @@ class NodeOptions:
     cutoff_hz: float | None = None
     mass_matrix: bool | None = None
     clamp: bool | None = None
+    command_terms: tuple[str, ...] | None = None
     node: str = DEFAULT_NODE
 
     def overrides(self) -> dict[str, Any]:
@@ -79,6 +81,7 @@ class NodeOptions:
             ("differentiation.cutoff_frequency", self.cutoff_hz),
             ("publish_mass_matrix", self.mass_matrix),
             ("clamp_to_effort_limits", self.clamp),
+            ("command_terms", self.command_terms),
         ):
             if value is not None:
                 out[name] = value
@@ -103,6 +106,14 @@ class NodeSetup:
     topics: tuple[OutputTopic, ...]
     publish_mass_matrix: bool
     notes: tuple[str, ...] = ()
+    parameters: dict[str, Any] = field(default_factory=dict)  # as given (for the QoS of further outputs)
+
+    def qos(self, topic: str) -> Any:
+        """The offered QoS of the node's publisher on `topic` (resolved), for the bag's metadata."""
+        from robot_dynamics.ros.parameters import offered_qos
+
+        depth, reliability = offered_qos(self.parameters, topic)
+        return qos_profile(depth=depth, reliability=reliability)
 
 
 def node_setup(options: NodeOptions) -> NodeSetup:
@@ -130,11 +141,13 @@ def node_setup(options: NodeOptions) -> NodeSetup:
         notes.append("max_input_age is ignored offline: it compares stamps with the node's clock")
     if config.terms_decimation > 1:
         notes.append("terms_decimation is ignored offline: every input's terms are written")
+    if config.input_timeout > 0:
+        notes.append("input_timeout is ignored offline: a bag's inputs do not stop")
     topics = []
     for output in pipeline.outputs(config.publish_mass_matrix):
         name = resolve_topic(output.topic, options.node)
         topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes))
+    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given))
 
 
 def fully_qualified(node: str) -> str:
@@ -150,86 +163,6 @@ def resolve_topic(name: str, node: str) -> str:
     return expand_topic_name(name, node_name, namespace or "/")
 
 
-# ---------------------------------------------------------------------------------------------- reading in batches
-@dataclass(frozen=True)
-class Batch:
-    """Raw messages read from the bag: log times and CDR."""
-
-    log_ns: NDArray[np.int64]
-    datas: list[bytes]
-
-
-def batches(reader: BagReader, connections: Sequence[Any], size: int = BATCH_SIZE) -> Iterator[Batch]:
-    """The topic's messages, `size` at a time, in log-time order, read ahead in a thread (see `read_ahead`)."""
-    def read() -> Iterator[Batch]:
-        for chunk in reader.batches(connections, size):
-            _, log_ns, datas = zip(*chunk)
-            yield Batch(np.fromiter(log_ns, dtype=np.int64, count=len(chunk)), list(datas))
-
-    return read_ahead(read())
-
-
-class _Failed:
-    def __init__(self, error: BaseException) -> None:
-        self.error = error
-
-
-_END = object()
-
-
-def read_ahead(items: Iterator[Any], depth: int = READ_AHEAD) -> Iterator[Any]:
-    """`items`, produced by a thread up to `depth` ahead of the consumer.
-
-    Reading a bag is Python (rosbags parses every record) and holds the GIL, but much of the rest of a batch
-    — numpy copies, file writes — does not: with the next batch read meanwhile, the two overlap on two cores.
-    An error in the thread is raised here; closing this generator stops the thread before it returns.
-    """
-    out: queue.Queue[Any] = queue.Queue(maxsize=depth)
-    stop = threading.Event()
-
-    def put(item: Any) -> bool:
-        while not stop.is_set():
-            try:
-                out.put(item, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def work() -> None:
-        try:
-            for item in items:
-                if not put(item):
-                    return
-            put(_END)
-        except BaseException as exc:  # noqa: BLE001 - handed to the consumer, which raises it
-            put(_Failed(exc))
-
-    thread = threading.Thread(target=work, name="bag-read-ahead", daemon=True)
-    thread.start()
-    try:
-        while True:
-            item = out.get()
-            if item is _END:
-                return
-            if isinstance(item, _Failed):
-                raise item.error
-            yield item
-    finally:
-        stop.set()
-        thread.join()
-
-
-def read_and_decode(bag: Path, topic: str = DEFAULT_TOPIC, size: int = BATCH_SIZE) -> int:
-    """Only read and decode the topic (the benchmark's baseline: the same code as `process` up to the model)."""
-    count = 0
-    with BagReader(bag) as reader:
-        with closing(batches(reader, reader.connections(topic, JOINT_STATE), size)) as stream:
-            for batch in stream:
-                count += decode_jointstates(batch.datas).count
-    return count
-
-
 # ---------------------------------------------------------------------------------------------- the command
 @dataclass(frozen=True)
 class ProcessOptions:
@@ -241,6 +174,7 @@ class ProcessOptions:
     plot: Path | None = None
     progress: bool | None = None  # None: when stderr is a terminal
     batch_size: int = BATCH_SIZE
+    trajectory_topics: tuple[str, ...] | None = None  # None: every JointTrajectory topic of the bag
 
 
 @dataclass
@@ -258,6 +192,9 @@ class Report:
     storage: str = ""
     write_mode: str = ""
     topics: list[str] = field(default_factory=list)
+    residuals: Residuals | None = None  # measured − model, when the JointStates carry measured effort
+    trajectories: TrajectoryReport | None = None
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -271,7 +208,7 @@ class Outputs:
     csv: CsvSink | None = None
     plot: PlotData | None = None
 
-    def add(self, result: BatchEvaluation, log_ns: NDArray[np.int64]) -> None:
+    def add(self, result: BatchEvaluation, log_ns: NDArray[np.int64], measured: NDArray[np.float64] | None) -> None:
         for part in result.runs():
             stamps = stamp_column(part.stamp_ns)  # one column for every topic of the run
             encoded = [self.encoder.many(t.output, part, stamps) for t in self.topics]
@@ -279,7 +216,7 @@ class Outputs:
         if self.csv is not None:
             self.csv.write(result, log_ns)
         if self.plot is not None:
-            self.plot.add(result)
+            self.plot.add(result, measured)
 
 
 def _run_batches(reader: BagReader, connections: Sequence[Any], setup: NodeSetup, outputs: Outputs,
@@ -287,23 +224,47 @@ def _run_batches(reader: BagReader, connections: Sequence[Any], setup: NodeSetup
     """Read, evaluate and write batch by batch until the end of the topic or a stop request."""
     progress = Progress(total, sys.stderr.isatty() if options.progress is None else options.progress)
     tally = Tally()
-    with closing(batches(reader, connections, options.batch_size)) as incoming:
+    pipeline = setup.pipeline
+    reads_effort = pipeline.settings.acceleration_source == AccelerationSource.MESSAGE
+    residuals = None if reads_effort else Residuals(pipeline.joint_names)
+    with closing(batches(reader, connections, options.batch_size, progress.update)) as incoming:
         for batch in incoming:
             decoded = decode_jointstates(batch.datas)
-            result = setup.pipeline.evaluate_batch(decoded, tally, mass_matrix=setup.publish_mass_matrix)
-            outputs.add(result, batch.log_ns)
+            result = pipeline.evaluate_batch(decoded, tally, mass_matrix=setup.publish_mass_matrix)
+            measured = None
+            if residuals is not None:
+                measured = measured_effort(decoded, result, pipeline)
+                residuals.add(measured, result.terms.total)
+            elif report.read == 0:  # the first batch tells whether effort is q̈ at all
+                warning = effort_is_not_acceleration(result)
+                if warning is not None:
+                    report.warnings.append(warning)
+                    progress.interject(f"warning: {warning}")
+            outputs.add(result, batch.log_ns, measured if residuals is not None and residuals.any else None)
             report.clamped_messages += int(result.clamped.any(axis=1).sum())
             report.read += len(batch.datas)
             report.processed += result.count
-            progress.update(len(batch.datas))
             if stop.requested:
                 report.interrupted = True
                 break
     progress.finish()
+    report.residuals = residuals if residuals is not None and residuals.any else None
     report.rejected, report.rejected_summary = tally.total, tally.summary()
     if report.processed == 0:
         raise BagError(f"none of the {report.read} messages on {options.topic} could be processed: "
                        f"{report.rejected_summary}")
+
+
+def _inputs(reader: BagReader, options: ProcessOptions) -> tuple[list[Any], list[Any]]:
+    """The JointState and the JointTrajectory connections to process; BagError when there is nothing to do."""
+    trajectories = trajectory_connections(reader, options.trajectory_topics)
+    names = {t.name for t in reader.topics()}
+    if trajectories and options.topic == DEFAULT_TOPIC and DEFAULT_TOPIC not in names:
+        return [], trajectories  # a bag of trajectories only
+    states = reader.connections(options.topic, JOINT_STATE)
+    if sum(c.msgcount for c in states) == 0 and not trajectories:
+        raise BagError(f"topic {options.topic} in {options.bag} has no messages")
+    return states, trajectories
 
 
 def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | None = None) -> Report:
@@ -322,22 +283,30 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
     # The handlers go in before the staged output exists: a Ctrl-C while it is being created must not leave it behind.
     stop = GracefulStop("stopping after this batch (Ctrl-C again to abandon the output)")
     with stop, BagReader(options.bag) as reader:
-        connections = reader.connections(options.topic, JOINT_STATE)
+        connections, trajectory_inputs = _inputs(reader, options)
         total = sum(c.msgcount for c in connections)
-        if total == 0:
-            raise BagError(f"topic {options.topic} in {options.bag} has no messages")
         report.storage = options.storage
         staged = StagedPath(options.output)
         csv: CsvSink | None = None
         try:
-            csv = CsvSink(options.csv, joint_names, terms) if options.csv is not None else None
+            csv = CsvSink(options.csv, joint_names, terms) if options.csv is not None and total else None
             with BagWriter(staged.path, report.storage) as writer:
                 report.write_mode = writer.bulk
+                if writer.bulk == "per-message":
+                    print(f"note: {slow_path_reason()}", file=sys.stderr)
                 connections_out = [writer.add_topic(t.name, t.output.msgtype, qos=[qos_profile(depth=t.depth, reliability=t.reliability)])
-                                   for t in setup.topics]
+                                   for t in setup.topics] if total else []
                 outputs = Outputs(writer, connections_out, setup.topics, Encoder(joint_names), csv,
-                                  PlotData() if options.plot is not None else None)
-                _run_batches(reader, connections, setup, outputs, options, total, report, stop)
+                                  PlotData() if options.plot is not None and total else None)
+                if total:
+                    _run_batches(reader, connections, setup, outputs, options, total, report, stop)
+                else:
+                    report.topics = []
+                if trajectory_inputs and not report.interrupted:
+                    annotator = TrajectoryWriter(writer, trajectory_inputs, node.node, setup.qos)
+                    annotator.run(reader, trajectory_inputs, setup.pipeline)
+                    report.trajectories = annotator.report
+                    report.topics += list(annotator.report.topics.values())
                 report.written = writer.count
             if outputs.plot is not None and options.plot is not None:  # before the commits: a failure leaves nothing
                 outputs.plot.write(options.plot, joint_names, f"{setup.pipeline.model.describe()}\n{options.bag}")
@@ -354,20 +323,41 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
     return report
 
 
+def slow_path_reason() -> str:
+    """Why the output is written message by message (the bulk writers need the rosbags they were checked with)."""
+    from importlib.metadata import version
+
+    from robot_dynamics.bags.bagfile import BULK_TESTED_ROSBAGS
+
+    return (f"rosbags {version('rosbags')} is not a version the fast bag writer was checked against "
+            f"({', '.join(BULK_TESTED_ROSBAGS)}): writing message by message, several times slower "
+            f"(pip install rosbags=={BULK_TESTED_ROSBAGS[-1]})")
+
+
 def _print_report(report: Report, options: ProcessOptions, stream: IO[str]) -> None:
     rate = report.read / report.seconds if report.seconds > 0 else math.inf
     lead = "interrupted: " if report.interrupted else ""
-    print(
-        f"{lead}processed {report.processed} of {report.read} messages on {options.topic} in {report.seconds:.2f} s "
-        f"({rate:,.0f} msg/s) → {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} messages)",
-        file=stream,
-    )
+    if report.read or not report.trajectories:
+        print(
+            f"{lead}processed {report.processed} of {report.read} messages on {options.topic} in {report.seconds:.2f} s "
+            f"({rate:,.0f} msg/s) → {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} messages)",
+            file=stream,
+        )
+    else:
+        print(f"{lead}wrote {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} "
+              f"messages) in {report.seconds:.2f} s", file=stream)
     if report.rejected:
         print(f"rejected {report.rejected}: {report.rejected_summary}", file=stream)
     if report.clamped_messages:
         print(f"clamped to the effort limits: {report.clamped_messages} messages", file=stream)
+    if report.trajectories is not None:
+        for line in trajectory_summary(report.trajectories):
+            print(line, file=stream)
+    if report.residuals is not None:
+        for line in report.residuals.lines():
+            print(line, file=stream)
     for path in (options.csv, options.plot):
-        if path is not None:
+        if path is not None and (report.read or path is options.plot):
             print(f"wrote {path}", file=stream)
 
 
@@ -377,11 +367,13 @@ def run(args: Any) -> int:
         model=args.model, params=Path(args.params) if args.params else None, base_link=args.base_link, tip_link=args.tip_link,
         acceleration_source=args.acceleration_source, cutoff_hz=args.cutoff, mass_matrix=True if args.mass_matrix else None,
         clamp=False if args.no_clamp else None, node=fully_qualified(args.node),
+        command_terms=tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None,
     )
     options = ProcessOptions(
         bag=Path(args.bag), output=Path(args.output), topic=args.topic, storage=args.storage or "mcap",
         csv=Path(args.csv) if args.csv else None, plot=Path(args.plot) if args.plot else None,
         progress=args.progress, batch_size=max(1, args.batch_size),
+        trajectory_topics=tuple(args.trajectory_topic) if args.trajectory_topic else None,
     )
     report = process(options, node)
     return EXIT_INTERRUPTED if report.interrupted else 0

@@ -3,10 +3,12 @@ the plot, and the progress bar."""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -87,22 +89,27 @@ class PlotData:
     stamps: list[NDArray[np.int64]] = field(default_factory=list)
     positions: list[NDArray[np.float64]] = field(default_factory=list)
     terms: list[Terms] = field(default_factory=list)
+    measured: list[NDArray[np.float64]] = field(default_factory=list)  # measured effort (NaN: none), when any
 
-    def add(self, result: BatchEvaluation) -> None:
+    def add(self, result: BatchEvaluation, measured: NDArray[np.float64] | None = None) -> None:
         if result.count:
             self.stamps.append(result.stamp_ns)
             self.positions.append(result.position)
             self.terms.append(result.terms)
+            self.measured.append(np.full(result.position.shape, np.nan) if measured is None else measured)
 
     def write(self, path: Path, joint_names: Sequence[str], title: str) -> Path:
         from robot_dynamics.plots import plot_terms
 
         stamps = np.concatenate(self.stamps)
         t = (stamps - stamps[0]) / 1e9
-        terms = Terms(*(np.concatenate([getattr(x, f) for x in self.terms]) for f in ("inertia", "coriolis", "gravity", "friction", "external")))
+        names = ("inertia", "coriolis", "gravity", "friction", "external")
+        terms = Terms(*(np.concatenate([getattr(x, f) for x in self.terms]) for f in names))
+        measured = np.concatenate(self.measured)
         staged = StagedPath(path)
         try:
-            plot_terms(staged.path, t, terms, list(joint_names), q=np.concatenate(self.positions), title=title)
+            plot_terms(staged.path, t, terms, list(joint_names), q=np.concatenate(self.positions), title=title,
+                       measured=measured if np.isfinite(measured).any() else None)
             staged.commit()
         except BaseException:
             staged.discard()
@@ -111,9 +118,13 @@ class PlotData:
 
 
 class Progress:
-    """A one-line progress bar on a terminal (nothing otherwise)."""
+    """A one-line progress bar on a terminal (nothing otherwise): messages read, rate, time left.
+
+    `update` may come from the reading thread, many times a second; the line is redrawn at most every REDRAW s.
+    """
 
     WIDTH = 30
+    REDRAW = 0.1  # s
 
     def __init__(self, total: int, enabled: bool, stream: IO[str] | None = None) -> None:
         self.total = max(total, 1)
@@ -121,18 +132,44 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.done = 0
         self._t0 = time.perf_counter()
+        self._drawn = -math.inf
+        self._lock = threading.Lock()
 
     def update(self, count: int) -> None:
-        self.done += count
-        if not self.enabled:
-            return
+        with self._lock:
+            self.done += count
+            now = time.perf_counter()
+            if self.enabled and (now - self._drawn >= self.REDRAW or self.done >= self.total):
+                self._drawn = now
+                self._draw(now)
+
+    def line(self, now: float) -> str:
         fraction = min(self.done / self.total, 1.0)
         bar = "#" * int(fraction * self.WIDTH)
-        rate = self.done / max(time.perf_counter() - self._t0, 1e-9)
-        self.stream.write(f"\r[{bar:<{self.WIDTH}}] {fraction:6.1%}  {self.done}/{self.total} messages  {rate:,.0f} msg/s")
+        elapsed = max(now - self._t0, 1e-9)
+        rate = self.done / elapsed
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta = "--:--" if not math.isfinite(left) else f"{int(left) // 60:d}:{int(left) % 60:02d}"
+        return (f"[{bar:<{self.WIDTH}}] {fraction:6.1%}  {self.done}/{self.total} messages  {rate:,.0f} msg/s  "
+                f"ETA {eta}")
+
+    def _draw(self, now: float) -> None:
+        self.stream.write("\r" + self.line(now) + "\x1b[K")
         self.stream.flush()
+
+    def interject(self, text: str) -> None:
+        """A line of its own (a warning) above the bar."""
+        with self._lock:
+            if self.enabled:
+                self.stream.write("\r\x1b[K")
+            self.stream.write(text + "\n")
+            if self.enabled:
+                self._draw(time.perf_counter())
+            self.stream.flush()
 
     def finish(self) -> None:
         if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+            with self._lock:
+                self._draw(time.perf_counter())
+                self.stream.write("\n")
+                self.stream.flush()
