@@ -11,6 +11,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -21,7 +22,9 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-sympy</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- pip: the bag writer's fast paths need exactly this rosbags (rosdep installs the newest; another release
+       works, message by message, and `process` says so). setup.py's extras pin the same. -->
+  <exec_depend version_eq="0.11.9">python3-rosbags-pip</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 

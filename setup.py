@@ -1,14 +1,21 @@
 """ament_python package robot_dynamics; also installs with pip into a plain venv."""
 
+import re
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "robot_dynamics"
+# One version, in robot_dynamics/__init__.py (package.xml states it too; a test checks that they agree).
+VERSION = re.search(r'^__version__ = "([^"]+)"', Path(__file__).with_name(PACKAGE).joinpath("__init__.py").read_text(),
+                    re.M).group(1)
+# The bag writer's bulk paths are checked against this rosbags release; any other one works, message by message.
+ROSBAGS = "rosbags==0.11.9"
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version=VERSION,
     packages=find_packages(exclude=["test", "test.*", "bench"]),
     package_data={PACKAGE: ["config/*.yaml", "config/*.urdf"]},
     data_files=[
@@ -20,8 +27,8 @@ setup(
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML"],
     extras_require={
-        "ros": ["rosbags", "matplotlib"],
-        "tools": ["rosbags", "matplotlib", "sympy"],
+        "ros": [ROSBAGS, "matplotlib"],
+        "tools": [ROSBAGS, "matplotlib", "sympy"],
         "sim": ["mujoco"],
     },
     zip_safe=False,
@@ -32,7 +39,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "inverse_dynamics_node = robot_dynamics.ros.node:main",
+            "inverse_dynamics_node = robot_dynamics.ros.executable:main",
             "robot-dynamics = robot_dynamics.cli:main",
         ],
     },

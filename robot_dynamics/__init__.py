@@ -3,22 +3,47 @@
     >>> import robot_dynamics
     >>> arm = robot_dynamics.load_model("config/two_link_arm.yaml")
     >>> terms = arm.inverse_dynamics(q, qd, qdd)      # terms.inertia, .coriolis, .gravity, ..., .total
+
+The names below are imported when first used, so that `import robot_dynamics.<module>` — the command line's
+`--help` above all — does not pay for numba's start-up.
 """
 
-from robot_dynamics.errors import ModelError, StateError
-from robot_dynamics.model import Friction, Joint, RigidBody, RobotModel, Terms, Wrench
-from robot_dynamics.sources import default_model_path, load_model
+from __future__ import annotations
 
-__all__ = [
-    "Friction",
-    "Joint",
-    "ModelError",
-    "RigidBody",
-    "RobotModel",
-    "StateError",
-    "Terms",
-    "Wrench",
-    "default_model_path",
-    "load_model",
-]
+import importlib
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
+
+_WHERE = {
+    "ModelError": "robot_dynamics.errors",
+    "StateError": "robot_dynamics.errors",
+    "Friction": "robot_dynamics.model",
+    "Joint": "robot_dynamics.model",
+    "RigidBody": "robot_dynamics.model",
+    "RobotModel": "robot_dynamics.model",
+    "Terms": "robot_dynamics.model",
+    "Wrench": "robot_dynamics.model",
+    "default_model_path": "robot_dynamics.sources",
+    "load_model": "robot_dynamics.sources",
+}
+
+__all__ = sorted(_WHERE)
+
+if TYPE_CHECKING:
+    from robot_dynamics.errors import ModelError, StateError
+    from robot_dynamics.model import Friction, Joint, RigidBody, RobotModel, Terms, Wrench
+    from robot_dynamics.sources import default_model_path, load_model
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'robot_dynamics' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next lookup is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])

@@ -1,4 +1,8 @@
-"""`robot-dynamics`: one command line, a subcommand per tool. Each tool module registers its own subcommand."""
+"""`robot-dynamics`: one command line, a subcommand per tool. Each tool module registers its own subcommand.
+
+Building the parser imports only the tools' registration code: numpy, numba, rclpy and the rest are imported by the
+subcommand that runs, so `--help` and `--version` answer at once.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ SUBCOMMAND_MODULES = (
     "robot_dynamics.demo",
     "robot_dynamics.bags.commands",
     "robot_dynamics.symbolic_cli",
+    "robot_dynamics.annotate",
     "robot_dynamics.sim.command",
 )
 
@@ -31,10 +36,16 @@ def positive_float(value: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every available subcommand."""
+    from robot_dynamics import __version__
+
     parser = argparse.ArgumentParser(
         prog="robot-dynamics",
-        description="Lagrange–Euler inverse dynamics: demo, bag replay/record/process, live inspection, closed forms.",
+        description="Lagrange–Euler inverse dynamics: demo, bag replay/record/process, live inspection, closed forms, "
+        "trajectory files annotated with efforts, a simulated robot in the loop.",
+        epilog="exit codes: 0 done; 1 finished without doing its job (nothing recorded, published or received); "
+        "2 an error (arguments, files, model, bag), said in one line; 130 stopped by Ctrl-C or SIGTERM before its end.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMAND_MODULES:
         try:

@@ -23,16 +23,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, TextIO
 
 from robot_dynamics.cli import positive_float
 from robot_dynamics.files import writable_path
-from robot_dynamics.model import RobotModel, Terms
-from robot_dynamics.plots import plot_terms
-from robot_dynamics.sources import default_model_path, load_model
-from robot_dynamics.trajectory import SineTrajectory
+
+if TYPE_CHECKING:  # imported where they are used, so that `robot-dynamics --help` needs neither numpy nor numba
+    import numpy as np
+
+    from robot_dynamics.model import RobotModel, Terms
 
 NAMESPACE = "/robot_dynamics_demo"
 NODE = f"{NAMESPACE}/inverse_dynamics"
@@ -56,7 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tip-link", default=None, help="URDF chain end (with --model)")
     p.add_argument("--duration", type=positive_float, default=4.0, help="seconds of trajectory (default 4)")
     p.add_argument("--rate", type=positive_float, default=100.0, help="JointState messages per second (default 100)")
-    p.add_argument("--plot", default="two_link_terms.png", help="PNG file to write (default two_link_terms.png)")
+    p.add_argument("--plot", default=None, help="PNG file to write (default <model>_terms.png: two_link_terms.png, "
+                   "panda_terms.png for --model panda.urdf)")
     p.add_argument("--offline", action="store_true", help="no ROS: compute the terms in this process (the core only)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)")
     p.set_defaults(run=run)
@@ -64,6 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The `demo` subcommand: the plot's folder is checked before anything starts."""
+    args.plot = args.plot or default_plot(args.model)
     writable_path(args.plot, "plot")
     return run_offline(args) if args.offline else run_live(args)
 
@@ -77,8 +78,16 @@ def print_table(model: RobotModel, t: np.ndarray, q: np.ndarray, terms: Terms, e
             print(_row(t[i], name, q[i, k], terms.total[i, k], terms.inertia[i, k], terms.coriolis[i, k], terms.gravity[i, k]))
 
 
+def default_plot(model: str | None) -> str:
+    """The plot's name follows the model: <file stem>_terms.png, two_link_terms.png for the built-in arm."""
+    return "two_link_terms.png" if model is None else f"{Path(model).stem}_terms.png"
+
+
 def run_offline(args: argparse.Namespace) -> int:
     """Compute the batch of terms in-process (no ROS) and write the plot."""
+    from robot_dynamics.plots import plot_terms
+    from robot_dynamics.trajectory import SineTrajectory
+
     model = _offline_model(args)
     samples = SineTrajectory.default(model.dof).sample(args.duration, args.rate)
     terms = model.inverse_dynamics(samples.q, samples.qd, samples.qdd)
@@ -90,6 +99,8 @@ def run_offline(args: argparse.Namespace) -> int:
 
 
 def _offline_model(args: argparse.Namespace) -> RobotModel:
+    from robot_dynamics.sources import default_model_path, load_model
+
     if args.model is None:
         return load_model(default_model_path())
     is_urdf = Path(args.model).suffix.lower() not in (".yaml", ".yml")
@@ -266,6 +277,7 @@ class DemoClient:
 
     def run(self, node: Any, model: RobotModel, args: argparse.Namespace) -> int:
         from robot_dynamics.ros.messages import joint_state_from_arrays
+        from robot_dynamics.trajectory import SineTrajectory
 
         trajectory = SineTrajectory.default(model.dof)
         samples = trajectory.sample(args.duration, args.rate)
@@ -312,6 +324,11 @@ class DemoClient:
         table.show(now, (last - start_ns) / NS, samples.q[k], r.torques[last], terms, done, len(stamps))
 
     def _report(self, model: RobotModel, samples: Any, stamps: list[int], start_ns: int, args: argparse.Namespace) -> int:
+        import numpy as np
+
+        from robot_dynamics.model import Terms
+        from robot_dynamics.plots import plot_terms
+
         r = self.received
         ks = [k for k, s in enumerate(stamps) if r.complete(s)]
         print()

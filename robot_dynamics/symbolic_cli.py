@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "for each τ_i the coefficient of each q̈_c, of each q̇_c q̇_d product, and the gravity part."
         ),
     )
-    p.add_argument("model", metavar="MODEL", help="DH (.yaml) or URDF file")
+    p.add_argument("model", metavar="MODEL", help="DH (.yaml) or URDF file, or package://<pkg>/<path>")
     p.add_argument("--symbolic", action="store_true", help="DH files: keep the file's parameters (m1, L1, r, g …) as symbols")
     p.add_argument("--slender", action="store_true", help="DH files: drop the r² terms (cylinder radii → 0, L ≫ r)")
     p.add_argument("--format", choices=FORMATS, default="text", help="output: text (default), latex, python or c code")
@@ -41,12 +41,16 @@ def run(args: argparse.Namespace) -> int:
     from robot_dynamics import symbolic
 
     model: object = args.model
+    if args.model.startswith(("package://", "file://")):  # resolved as the node and the other tools resolve it
+        from robot_dynamics.ros.model_file import resolve_model_file
+
+        model = str(resolve_model_file(args.model))
     if args.base_link is not None or args.tip_link is not None:
         if args.symbolic or args.slender:
             raise ModelError("--base-link/--tip-link choose a URDF chain; --symbolic and --slender are for DH files")
         from robot_dynamics.sources import load_model
 
-        model = load_model(args.model, base_link=args.base_link, tip_link=args.tip_link)
+        model = load_model(str(model), base_link=args.base_link, tip_link=args.tip_link)
     form = symbolic.derive(model, symbolic=args.symbolic, slender=args.slender)  # type: ignore[arg-type]
     text = symbolic.render(form, args.format, coefficients=args.coefficients)
     if args.output is None:

@@ -19,18 +19,44 @@ def copy_sources(destination: Path) -> None:
     shutil.copytree(ROOT, destination, symlinks=True, ignore=lambda _dir, names: [n for n in names if n in SKIP or n.endswith(".egg-info")])
 
 
+WORKSPACE = ["--base-paths", "src", "--build-base", "build", "--install-base", "install"]
+# What `colcon test` runs here: a quick subset (the CDR codec and the ROS-free conventions, a few seconds), so that
+# this test checks the mechanism — colcon finds pytest, runs the package's tests against its install, reports
+# them — without running the whole suite a second time.
+COLCON_TEST_SUBSET = "test_cdr or test_conventions"
+
+
+def colcon(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    exe = shutil.which("colcon", path=str(Path(sys.executable).parent)) or shutil.which("colcon") or "colcon"
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    return subprocess.run([exe, "--log-base", "log", *args], cwd=work, env=env, capture_output=True, text=True,
+                          timeout=600)
+
+
 @pytest.fixture(scope="module")
 def colcon_install(tmp_path_factory) -> Path:
-    colcon = shutil.which("colcon") or str(Path(sys.executable).parent / "colcon")
     work = tmp_path_factory.mktemp("colcon")
     copy_sources(work / "src" / "robot_dynamics")
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    result = subprocess.run(
-        [colcon, "--log-base", "log", "build", "--base-paths", "src", "--build-base", "build", "--install-base", "install"],
-        cwd=work, env=env, capture_output=True, text=True, timeout=300,
-    )
+    result = colcon(work, "build", *WORKSPACE)
     assert result.returncode == 0, result.stdout + result.stderr
     return work / "install" / "robot_dynamics"
+
+
+def test_colcon_test_runs_the_packages_tests_against_its_install(colcon_install):
+    import xml.etree.ElementTree as ET
+
+    work = colcon_install.parent.parent
+    result = colcon(work, "test", *WORKSPACE, "--packages-select", "robot_dynamics", "--pytest-args", "-k",
+                    COLCON_TEST_SUBSET)
+    assert result.returncode == 0, result.stdout + result.stderr
+    suites = ET.parse(work / "build" / "robot_dynamics" / "pytest.xml").getroot()
+    suite = suites if suites.tag == "testsuite" else suites.find("testsuite")
+    counts = {k: int(suite.get(k, 0)) for k in ("tests", "failures", "errors", "skipped")}
+    assert counts["tests"] >= 30 and counts["failures"] == counts["errors"] == counts["skipped"] == 0, counts
+    names = {case.get("classname", "") for case in suite.iter("testcase")}
+    assert any("test_cdr" in n for n in names) and any("test_conventions" in n for n in names), names
+    summary = colcon(work, "test-result", "--test-result-base", "build")
+    assert summary.returncode == 0 and f"{counts['tests']} tests, 0 errors, 0 failures" in summary.stdout, summary.stdout
 
 
 def test_colcon_build_installs_share_config_and_the_ament_index_marker(colcon_install):
@@ -65,8 +91,27 @@ def test_package_xml_is_format_3_and_declares_its_dependencies():
     assert package.package_format == 3 and package.name == "robot_dynamics"
     assert package.get_build_type() == "ament_python"
     run = {d.name for d in package.exec_depends}
-    assert {"rclpy", "sensor_msgs", "std_msgs", "diagnostic_msgs", "python3-numpy", "python3-yaml"} <= run
+    assert {"rclpy", "sensor_msgs", "std_msgs", "trajectory_msgs", "diagnostic_msgs", "python3-numpy",
+            "python3-yaml"} <= run
     assert {"python3-pytest"} <= {d.name for d in package.test_depends}
+
+
+def test_one_version_and_the_rosbags_the_fast_writer_needs_declared_for_pip_and_colcon_alike():
+    import re
+
+    from catkin_pkg.package import parse_package
+
+    import robot_dynamics
+    from robot_dynamics.bags.bagfile import BULK_TESTED_ROSBAGS
+
+    package = parse_package(str(ROOT / "package.xml"))
+    assert package.version == robot_dynamics.__version__
+    (rosbags,) = [d for d in package.exec_depends if d.name == "python3-rosbags-pip"]
+    setup_text = (ROOT / "setup.py").read_text()
+    pinned = re.search(r'ROSBAGS = "rosbags==([^"]+)"', setup_text).group(1)
+    assert rosbags.version_eq == pinned == BULK_TESTED_ROSBAGS[-1]
+    requirements = (ROOT / "requirements.txt").read_text()
+    assert f"rosbags=={pinned}" in requirements.split()
 
 
 def test_the_core_imports_no_ros_module():

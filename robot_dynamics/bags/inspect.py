@@ -24,6 +24,7 @@ import numpy as np
 
 from robot_dynamics.bags.session import tool_node
 from robot_dynamics.bags.signals import GracefulStop
+from robot_dynamics.errors import ModelError
 
 NODE_NAME = "robot_dynamics_inspect"
 TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
@@ -32,7 +33,8 @@ KEEP = 64  # messages kept per topic to find a stamp that every topic has
 RATE_WINDOW = 2.0  # s of arrivals the rate is measured over
 SPIN_TIMEOUT = 0.05
 CLEAR = "\x1b[H\x1b[2J"  # cursor home, clear screen
-EXIT_TIMEOUT = 1
+EXIT_NOTHING = 1  # nothing arrived within --timeout (the tools' exit codes: robot-dynamics --help)
+EXIT_INTERRUPTED = 130
 ONCE_ARRIVALS = 10
 
 
@@ -179,15 +181,22 @@ def inspect(namespace: str, *, refresh_hz: float = 4.0, once: bool = False, time
                     return 0
             if timeout is not None and first_complete is None and now - t0 > timeout and not latest.complete:
                 missing = [f"{inspector.namespace.rstrip('/')}/{t}" for t in latest.missing()] or ["one stamp on every term topic"]
-                print(f"robot-dynamics inspect: error: nothing on {', '.join(missing)} within {timeout:g} s "
+                print(f"robot-dynamics inspect: warning: nothing on {', '.join(missing)} within {timeout:g} s "
                       "(is the node running, in this ROS_DOMAIN_ID, under that namespace?)", file=sys.stderr)
-                return EXIT_TIMEOUT
-        return 0
+                return EXIT_NOTHING
+        return EXIT_INTERRUPTED if once else 0  # --once stopped before its table; otherwise Ctrl-C is the way out
 
 
 def run(args: Any) -> int:
     """The `inspect` subcommand."""
-    return inspect(args.namespace, refresh_hz=args.refresh, once=args.once, timeout=args.timeout)
+    from rclpy.validate_namespace import validate_namespace
+
+    namespace = args.namespace if args.namespace.startswith("/") else f"/{args.namespace}"
+    try:
+        validate_namespace(namespace.rstrip("/") or "/")
+    except Exception as exc:  # noqa: BLE001 — rclpy's InvalidNamespaceException: one line, exit 2
+        raise ModelError(f"--namespace {args.namespace!r} is not a ROS namespace: {' '.join(str(exc).split())}") from None
+    return inspect(namespace, refresh_hz=args.refresh, once=args.once, timeout=args.timeout)
 
 
 __all__ = ["Inspector", "Latest", "inspect", "render", "run"]

@@ -118,8 +118,21 @@ class NodeSetup:
 
 def node_setup(options: NodeOptions) -> NodeSetup:
     """The model, the pipeline and the outputs exactly as the node makes them at start-up (ros.parameters)."""
+    from robot_dynamics.ros.parameters import offered_qos
+
+    config, pipeline, given, notes = node_pipeline(options)
+    topics = []
+    for output in pipeline.outputs(config.publish_mass_matrix):
+        name = resolve_topic(output.topic, options.node)
+        topics.append(OutputTopic(name, output, *offered_qos(given, name)))
+    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given))
+
+
+def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[str, Any], list[str]]:
+    """(config, pipeline, the parameters as given, notes): the node's configuration and pipeline from a params
+    file and flags, as the node makes them at start-up (no rclpy: `annotate` uses it too)."""
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure, offered_qos, read_params_file, unknown
+    from robot_dynamics.ros.parameters import configure, read_params_file, unknown
 
     given: dict[str, Any] = {}
     notes = []
@@ -143,11 +156,7 @@ def node_setup(options: NodeOptions) -> NodeSetup:
         notes.append("terms_decimation is ignored offline: every input's terms are written")
     if config.input_timeout > 0:
         notes.append("input_timeout is ignored offline: a bag's inputs do not stop")
-    topics = []
-    for output in pipeline.outputs(config.publish_mass_matrix):
-        name = resolve_topic(output.topic, options.node)
-        topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given))
+    return config, pipeline, given, notes
 
 
 def fully_qualified(node: str) -> str:

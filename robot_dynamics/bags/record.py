@@ -30,6 +30,7 @@ DRAIN_QUIET_SPINS = 3  # after a stop, spins in a row with nothing taken before 
 DRAIN_LIMIT = 5.0  # s: the longest a drain may take (a publisher that never stops)
 SUBSCRIPTION_DEPTH = 1000
 HIDDEN = ("/rosout", "/parameter_events")
+EXIT_NOTHING = 1  # finished, but nothing was recorded (the tools' exit codes: robot-dynamics --help)
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,20 @@ def record(options: RecordOptions, stream: Any = None) -> RecordReport:
         report.seconds = time.monotonic() - t0
     counts = ", ".join(f"{topic} {n}" for topic, n in sorted(report.topics.items())) or "no topics"
     print(f"record: wrote {report.total} messages to {options.output} in {report.seconds:.1f} s ({counts})", file=stream, flush=True)
+    for warning in record_warnings(options, report):
+        print(f"record: warning: {warning}", file=sys.stderr, flush=True)
     return report
+
+
+def record_warnings(options: RecordOptions, report: RecordReport) -> list[str]:
+    """What the user should hear about a recording that missed something (a silent empty bag helps no one)."""
+    never = [t for t in options.topics if t not in report.topics]
+    quiet = [t for t, n in sorted(report.topics.items()) if n == 0]
+    out = [f"{t} never appeared: nothing was recorded from it" for t in never]
+    out += [f"{t} appeared but published nothing while recording" for t in quiet]
+    if report.total == 0:
+        out.append("nothing was recorded" + ("" if options.topics else " (no topic appeared)"))
+    return out
 
 
 def run(args: Any) -> int:
@@ -172,8 +186,8 @@ def run(args: Any) -> int:
     topics = tuple(t if t.startswith("/") else f"/{t}" for t in args.topics)  # the graph lists absolute names
     options = RecordOptions(output=Path(args.output), topics=topics, all_topics=args.all, storage=args.storage,
                             duration=args.duration)
-    record(options)
-    return 0
+    report = record(options)
+    return EXIT_NOTHING if report.total == 0 else 0
 
 
 __all__ = ["RecordOptions", "RecordReport", "Recorder", "record", "run", "subscription_qos"]

@@ -31,6 +31,8 @@ WAIT_POLL = 0.05  # s between checks for subscribers
 # between is lost. Wait this long after the last subscriber appeared (seen here: the first message lost otherwise).
 MATCH_SETTLE = 0.3  # s
 ACK_TIMEOUT = 2.0  # s: how long the last messages may take to be acknowledged before the player gives up
+EXIT_NOTHING = 1  # finished, but nothing was published (the tools' exit codes: robot-dynamics --help)
+EXIT_INTERRUPTED = 130
 _NS = 1_000_000_000
 
 
@@ -53,6 +55,7 @@ class ReplayReport:
     loops: int = 0
     seconds: float = 0.0
     stopped: bool = False
+    silent: list[str] = field(default_factory=list)  # topics of which nothing was published
 
 
 def message_class(msgtype: str) -> Any:
@@ -135,6 +138,7 @@ class Player:
         self.by_topic = by_topic
         self.clock = ClockPublisher(node, options.clock_hz) if options.clock_hz else None
         self.start_ns = reader.start_ns + int(round(options.start * _NS))
+        self.published_on: set[str] = set()
 
     def wait_for_subscribers(self, stop: GracefulStop) -> bool:
         """Until every topic has a subscriber, or the timeout; False if some had none."""
@@ -165,6 +169,7 @@ class Player:
                 return
             self.publishers[connection.id].publish(bytes(data))
             report.published += 1
+            self.published_on.add(connection.topic)
 
     def _sleep_until(self, target: float, timeline: Timeline, stop: GracefulStop) -> bool:
         """Sleep (publishing /clock meanwhile) until the monotonic time `target`; False on a stop request."""
@@ -201,10 +206,16 @@ def replay(options: ReplayOptions, stream: Any = None) -> ReplayReport:
         player.wait_for_acks()
         report.seconds = time.monotonic() - t0
         report.stopped = stop.requested
+        report.silent = [] if report.stopped else [t for t in player.by_topic if t not in player.published_on]
     topics = ", ".join(options.remaps.get(t, t) for t in options.topics)
     how = "stopped after" if report.stopped else "published"
     print(f"replay: {how} {report.published} messages on {topics} in {report.seconds:.2f} s"
           + (f" ({report.loops} passes)" if options.loop else ""), file=stream, flush=True)
+    for topic in report.silent:
+        print(f"replay: warning: {topic} had no message to publish" + (f" after --start {options.start:g} s"
+              if options.start else ""), file=sys.stderr, flush=True)
+    if report.published == 0 and not report.stopped:
+        print("replay: warning: nothing was published", file=sys.stderr, flush=True)
     return report
 
 
@@ -214,8 +225,10 @@ def run(args: Any) -> int:
         bag=Path(args.bag), topics=tuple(args.topic or (DEFAULT_TOPIC,)), rate=args.rate, loop=args.loop, start=args.start,
         clock_hz=args.clock, remaps=dict(args.remap), wait_for_subscribers=args.wait_for_subscribers, delay=args.delay,
     )
-    replay(options)
-    return 0
+    report = replay(options)
+    if report.stopped and not options.loop:
+        return EXIT_INTERRUPTED  # stopped before the end of the bag
+    return EXIT_NOTHING if report.published == 0 else 0
 
 
 __all__ = ["ReplayOptions", "ReplayReport", "message_class", "replay", "run"]

@@ -11,23 +11,16 @@ later one being rejected.
 from __future__ import annotations
 
 import math
-from enum import Enum
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from robot_dynamics.feedforward.checks import NS, Reason, Rejection
+from robot_dynamics.feedforward.choices import AccelerationSource
 
 Array = NDArray[np.float64]
-
-
-class AccelerationSource(str, Enum):
-    """Where q̈ comes from."""
-
-    MESSAGE = "message"  # the JointState's effort array carries q̈ (desired states)
-    DIFFERENTIATE = "differentiate"  # from successive velocities and stamps, low-pass filtered (measured states)
-    ZERO = "zero"
+__all__ = ["AccelerationSource", "Differentiator", "backwards_rejection"]
 
 
 @njit(cache=True)

@@ -10,19 +10,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
+from robot_dynamics.feedforward.choices import TERMS
 
-from robot_dynamics.cdr.encode import (
-    Dimension,
-    Encoded,
-    MessageTemplate,
-    float64_multiarray_template,
-    jointstate_template,
-    stamp_column,
-)
+if TYPE_CHECKING:  # the encoder imports them when it first encodes: the table itself loads without numpy
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from robot_dynamics.cdr.encode import Encoded, MessageTemplate
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -56,8 +52,6 @@ class Output:
     def is_term(self) -> bool:
         return self.quantity in TERMS
 
-
-TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
 
 OUTPUTS = (
     Output("effort_commands", "effort_commands", FLOAT64_MULTI_ARRAY, When.ALWAYS,
@@ -117,6 +111,8 @@ class Encoder:
         return t
 
     def _make(self, output: Output, frame_id: str) -> MessageTemplate:
+        from robot_dynamics.cdr.encode import Dimension, float64_multiarray_template, jointstate_template
+
         n = len(self.joint_names)
         if output.quantity == "effort_commands":
             return float64_multiarray_template((), n)
@@ -132,6 +128,8 @@ class Encoder:
     def many(self, output: Output, batch: Any, stamps: NDArray[np.uint8] | None = None) -> Encoded:
         """The messages of a batch that shares one frame_id (a `BatchEvaluation.runs` part) on `output`;
         `stamps`: their `stamp_column`, when already made for another output."""
+        from robot_dynamics.cdr.encode import stamp_column
+
         stamps = stamp_column(batch.stamp_ns) if stamps is None else stamps
         template = self.template(output, batch.frame_ids[int(batch.layout[0])])
         return template.many(stamps, fields(output, batch, batch.mass_matrix))

@@ -45,16 +45,15 @@ from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.outputs import (
     EFFORT_COMMANDS,
     INPUT_TOPIC,
-    JOINT_TRAJECTORY,
-    OUTPUTS,
     ROBOT_DESCRIPTION_TOPIC,
-    TRAJECTORY_INPUT_TOPIC,
     Encoder,
     Output,
 )
 from robot_dynamics.feedforward.pipeline import Evaluation, FeedforwardPipeline
 from robot_dynamics.model import RobotModel
 from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, diagnostic_array
+from robot_dynamics.ros.executable import EXECUTABLE
+from robot_dynamics.ros.executable import parser as executable_parser
 from robot_dynamics.ros.messages import MESSAGE_CLASSES, deserialized_values, rcl_message
 from robot_dynamics.ros.model_file import load_configured_model
 from robot_dynamics.ros.parameters import (
@@ -63,14 +62,12 @@ from robot_dynamics.ros.parameters import (
     ConfigError,
     configure,
     declare,
-    help_text,
     unknown,
 )
 from robot_dynamics.ros.timeout import CommandTimeout
 from robot_dynamics.ros.trajectory import TrajectoryAnnotator
 
 NODE_NAME = "inverse_dynamics"
-EXECUTABLE = "inverse_dynamics_node"
 WARNING_PERIOD_NS = 1_000_000_000  # throttled warnings: at most one per reason per second
 SPIN_TIMEOUT = 0.1  # s: how long one spin_once may block, so signals and diagnostics are seen within it
 SHUTDOWN_DEADLINE = 1.5  # s after a signal: if cleanup has not finished by then, leave anyway (the 2 s promise)
@@ -317,14 +314,6 @@ def _warm_up(model: RobotModel, mass_matrix: bool = False) -> None:
         model.mass_matrix(z)
 
 
-def topics_help() -> str:
-    lines = [f"  {INPUT_TOPIC} (input)  [sensor_msgs/msg/JointState]: q, q̇ (and q̈ in effort: acceleration_source)",
-             f"  {TRAJECTORY_INPUT_TOPIC} (input)  [{JOINT_TRAJECTORY}]: points with positions, velocities and "
-             "accelerations for every model joint"]
-    lines += [f"  {o.topic}  [{o.msgtype}, {o.when.value}]: {o.content}" for o in OUTPUTS]
-    return "\n".join(lines)
-
-
 def _show(value: Any) -> str:
     return str(list(value)) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else repr(value)
 
@@ -403,16 +392,7 @@ def _leave_now() -> None:
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """The non-ROS arguments (only --help); everything after --ros-args is rclpy's."""
-    parser = argparse.ArgumentParser(
-        prog=EXECUTABLE,
-        description="Feedforward joint torques (Lagrange–Euler): joint_states in, effort_commands and per-term "
-        "topics out. Configure with --ros-args --params-file FILE / -p name:=value / -r from:=to.",
-        epilog=f"topics:\n{topics_help()}\nparameters (name = default):\n{help_text()}\n"
-        "  qos_overrides./<topic>.<publisher|subscription>.<policy>  [read-only]\n"
-        "      rclpy's QoS overrides for the input and every output (default: reliable, keep-last 10, volatile).",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    return parser.parse_args(list(rclpy.utilities.remove_ros_args(list(argv)))[1:])
+    return executable_parser().parse_args(list(rclpy.utilities.remove_ros_args(list(argv)))[1:])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -12,16 +12,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.feedforward.acceleration import AccelerationSource
-from robot_dynamics.feedforward.outputs import TERMS
-from robot_dynamics.feedforward.pipeline import PipelineSettings
+from robot_dynamics.feedforward.choices import TERMS, AccelerationSource
 from robot_dynamics.feedforward.timeout import TimeoutPolicy
-from robot_dynamics.model import RobotModel
+
+if TYPE_CHECKING:  # imported where used: the declarations (and the node's --help) load without numpy or numba
+    from robot_dynamics.feedforward.pipeline import PipelineSettings
+    from robot_dynamics.model import RobotModel
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."
@@ -84,6 +83,8 @@ class Declaration:
         if self.members:
             _check_members(self, value)
         if self.type == "double_array":
+            import numpy as np
+
             v = np.asarray(value, dtype=float)
             if self.length is not None and len(v) != self.length:
                 raise ConfigError(f"parameter {self.name} must be {self.length} numbers, got {len(v)}")
@@ -226,6 +227,8 @@ class Config:
         return not self.robot_description and not self.model_file
 
     def settings(self) -> PipelineSettings:
+        from robot_dynamics.feedforward.pipeline import PipelineSettings
+
         return PipelineSettings(
             acceleration_source=AccelerationSource(self.acceleration_source),
             cutoff_hz=self.differentiation.cutoff_frequency,
