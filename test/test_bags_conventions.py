@@ -14,12 +14,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bagutil import TWO_LINK, TWO_LINK_JOINTS, State, png_size, read_topic, topics_of, trajectory_states, typestore, write_bag
+from bagutil import (
+    TWO_LINK,
+    TWO_LINK_JOINTS,
+    State,
+    jointstate_cdr,
+    png_size,
+    read_topic,
+    topics_of,
+    trajectory_states,
+    typestore,
+    write_bag,
+)
 
 from robot_dynamics import load_model
+from robot_dynamics.bags.bagfile import BagReader
 from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process
 from robot_dynamics.bags.reading import batches
-from robot_dynamics.bags.bagfile import BagReader
 from robot_dynamics.bags.sinks import Progress
 from robot_dynamics.cli import main
 from robot_dynamics.ros.processes import ament_prefixes
@@ -86,7 +97,7 @@ def measured_bag(tmp_path: Path, arm, n: int = 3000, sigma: float = 0.05, seed: 
     q = np.array([0.2, 0.5]) + t[:, None] * qd
     tau = arm.inverse_dynamics(q, np.tile(qd, (n, 1)), np.zeros((n, 2))).total
     noise = sigma * rng.standard_normal((n, 2)) + np.array([0.0, 0.02])  # joint2 also has a bias
-    states = [State(T0 + int(round(t[i] * NS)), TWO_LINK_JOINTS, q[i], qd, tau[i] + noise[i]) for i in range(n)]
+    states = [State(T0 + round(t[i] * NS), TWO_LINK_JOINTS, q[i], qd, tau[i] + noise[i]) for i in range(n)]
     return write_bag(tmp_path / "measured", states), noise
 
 
@@ -149,8 +160,6 @@ def trajectory_cdr(names, rows, stamp_ns=T0) -> bytes:
 def write_trajectories(path: Path, messages: dict[str, list[bytes]], states=()) -> Path:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from bagutil import jointstate_cdr
-
     ts = typestore()
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         if states:
@@ -173,7 +182,7 @@ def test_process_fills_the_efforts_of_a_bags_trajectories(tmp_path, arm):
         "/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows), trajectory_cdr(TWO_LINK_JOINTS, no_acc)],
         "/arm_controller/joint_trajectory": [trajectory_cdr(["joint2", "joint1", "gripper"], swapped)],
     }, states=trajectory_states(TWO_LINK_JOINTS, 5))
-    report, text, out = run(tmp_path, bag)
+    _, text, out = run(tmp_path, bag)
     topics = topics_of(out)
     assert topics["/inverse_dynamics/joint_trajectory"] == (TRAJECTORY, 1)  # the one without accelerations: none
     assert topics["/inverse_dynamics/arm_controller/joint_trajectory"] == (TRAJECTORY, 1)
@@ -183,7 +192,7 @@ def test_process_fills_the_efforts_of_a_bags_trajectories(tmp_path, arm):
     expected = arm.inverse_dynamics(q, qd, qdd).total
     ts = typestore()
     for topic, cols in (("/inverse_dynamics/joint_trajectory", [0, 1]), ("/inverse_dynamics/arm_controller/joint_trajectory", [1, 0])):
-        (log, data), = read_topic(out, topic)
+        ((_, data),) = read_topic(out, topic)
         msg = ts.deserialize_cdr(data, TRAJECTORY)
         effort = np.array([p.effort for p in msg.points])
         assert np.allclose(effort[:, cols], expected, atol=1e-12, rtol=0)

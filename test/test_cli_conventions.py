@@ -49,7 +49,7 @@ def test_help_and_version_load_none_of_the_heavy_modules(args):
 
 def test_the_nodes_help_lists_parameters_with_defaults_and_topics_and_loads_nothing_heavy():
     code = ("import sys\nfrom robot_dynamics.ros.executable import main\nassert main(['inverse_dynamics_node', "
-            "'--help']) == 0\nprint(sorted(m for m in %r if m in sys.modules))" % (HEAVY,))
+            f"'--help']) == 0\nprint(sorted(m for m in {HEAVY!r} if m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     out = result.stdout

@@ -181,7 +181,7 @@ def test_a_trajectory_comes_back_with_every_points_effort_filled_in(arm, arm_mod
         before = len(arm.trajectories)
         msg = trajectory(names, rows, effort=given)
         arm.trajectory_pub.publish(msg)
-        arm.probe.spin_until(lambda: len(arm.trajectories) > before, what="the annotated trajectory",
+        arm.probe.spin_until(lambda n=before: len(arm.trajectories) > n, what="the annotated trajectory",
                              process=arm.process)
         out = arm.trajectories[-1]
         assert list(out.joint_names) == names and len(out.points) == len(rows)

@@ -2,6 +2,8 @@
 
 - `bagfile`: rosbag2 reading with one-line errors, writing with bulk paths (rosbags underneath);
 - `process` (the node's pipeline over a bag, in batches: robot_dynamics.feedforward), `replay`, `record`, `inspect`: the subcommands (`commands` registers them);
+- `reading` (batches read ahead), `trajectories` (a bag's JointTrajectory topics annotated), `residuals`
+  (measured − model torque): parts of `process`;
 - `signals`: Ctrl-C / SIGTERM handling shared by the tools.
 
 Nothing is imported here, so that each tool loads only what it uses.

@@ -5,7 +5,9 @@
 - `model_file`: where the model comes from (model_file, robot_description), package:// URIs;
 - `messages`: rclpy message adapters (the deserializer fallback, JointState ↔ arrays);
 - `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray;
-- `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests.
+- `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests;
+- `executable`: the `inverse_dynamics_node` entry point (`--help` without loading ROS), `trajectory`: the
+  joint_trajectory path, `timeout`: the input timeout's timer, commands, log lines and diagnostics.
 
 rclpy is imported here, by the bag tools and by the demo; the core and `robot_dynamics.feedforward` never import it.
 Nothing is imported in this file, so that importing one module does not pull in the node.
