@@ -10,23 +10,21 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
+from robot_dynamics.feedforward.choices import TERMS
 
-from robot_dynamics.cdr.encode import (
-    Dimension,
-    Encoded,
-    MessageTemplate,
-    float64_multiarray_template,
-    jointstate_template,
-    stamp_column,
-)
+if TYPE_CHECKING:  # the encoder imports them when it first encodes: the table itself loads without numpy
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from robot_dynamics.cdr.encode import Encoded, MessageTemplate
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
+JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 INPUT_TOPIC = "joint_states"
+TRAJECTORY_INPUT_TOPIC = "joint_trajectory"
 ROBOT_DESCRIPTION_TOPIC = "robot_description"
 
 
@@ -38,6 +36,7 @@ class When(str, Enum):
     WRENCH = "when a tip wrench is configured"
     MASS_MATRIX = "when publish_mass_matrix is true"
     LIVE = "by the node only (offline, the term topics carry the same)"
+    TRAJECTORY = "for every joint_trajectory input"  # not per JointState: see robot_dynamics.feedforward.trajectory
 
 
 @dataclass(frozen=True)
@@ -55,7 +54,6 @@ class Output:
         return self.quantity in TERMS
 
 
-TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
 ALL_TERMS_ROWS = (*TERMS, "total", "command")  # the rows of ~/terms, in this order
 
 OUTPUTS = (
@@ -72,16 +70,20 @@ OUTPUTS = (
            "D(q), row-major, `layout.dim` = rows (stride n²), cols (stride n)"),
     Output("terms", "~/terms", JOINT_STATE, When.LIVE,
            "every term, the total and τ as commanded in one message: name '<term>/<joint>', effort = the value"),
+    Output("joint_trajectory", "~/joint_trajectory", JOINT_TRAJECTORY, When.TRAJECTORY,
+           "the joint_trajectory input with every point's effort = τ as commanded (command_terms, clamped)"),
 )
 BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
+JOINT_TRAJECTORY_OUTPUT = BY_QUANTITY["joint_trajectory"]
+PER_INPUT = tuple(o for o in OUTPUTS if o.when is not When.TRAJECTORY)  # one message per JointState input
 
 
 def published(*, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
     """The outputs in publishing order (effort_commands first) for this configuration; `live`: the node's."""
     on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix,
           When.LIVE: live}
-    return tuple(o for o in OUTPUTS if on[o.when])
+    return tuple(o for o in PER_INPUT if on[o.when])
 
 
 def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = None) -> dict[str, NDArray[np.float64]]:
@@ -119,6 +121,8 @@ class Encoder:
         return t
 
     def _make(self, output: Output, frame_id: str) -> MessageTemplate:
+        from robot_dynamics.cdr.encode import Dimension, float64_multiarray_template, jointstate_template
+
         n = len(self.joint_names)
         if output.quantity == "effort_commands":
             return float64_multiarray_template((), n)
@@ -137,6 +141,8 @@ class Encoder:
     def many(self, output: Output, batch: Any, stamps: NDArray[np.uint8] | None = None) -> Encoded:
         """The messages of a batch that shares one frame_id (a `BatchEvaluation.runs` part) on `output`;
         `stamps`: their `stamp_column`, when already made for another output."""
+        from robot_dynamics.cdr.encode import stamp_column
+
         stamps = stamp_column(batch.stamp_ns) if stamps is None else stamps
         template = self.template(output, batch.frame_ids[int(batch.layout[0])])
         return template.many(stamps, fields(output, batch, batch.mass_matrix))

@@ -12,14 +12,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.feedforward.acceleration import AccelerationSource
-from robot_dynamics.feedforward.pipeline import PipelineSettings
-from robot_dynamics.model import RobotModel
+from robot_dynamics.feedforward.choices import TERMS, AccelerationSource
+from robot_dynamics.feedforward.timeout import TimeoutPolicy
+
+if TYPE_CHECKING:  # imported where used: the declarations (and the node's --help) load without numpy or numba
+    from robot_dynamics.feedforward.pipeline import PipelineSettings
+    from robot_dynamics.model import RobotModel
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."
@@ -47,6 +48,7 @@ class Declaration:
     length: int | None = None  # exact number of values of a double_array
     per_joint: bool = False  # 1 value for every joint, or one per joint (model order)
     nonnegative: bool = False
+    members: tuple[str, ...] = ()  # a string_array's allowed items: at least one, each at most once
 
     @property
     def constraints(self) -> str:
@@ -54,6 +56,8 @@ class Declaration:
         parts = []
         if self.choices:
             parts.append(" | ".join(self.choices))
+        if self.members:
+            parts.append(f"one or more of {', '.join(self.members)}")
         if self.length is not None:
             parts.append(f"{self.length} numbers")
         if self.per_joint:
@@ -76,7 +80,11 @@ class Declaration:
         if self.range is not None and not self.range[0] <= value <= self.range[1]:
             raise ConfigError(f"parameter {self.name} must be within {self.range[0]:g} … {self.range[1]:g}; "
                               f"got {value!r}")
+        if self.members:
+            _check_members(self, value)
         if self.type == "double_array":
+            import numpy as np
+
             v = np.asarray(value, dtype=float)
             if self.length is not None and len(v) != self.length:
                 raise ConfigError(f"parameter {self.name} must be {self.length} numbers, got {len(v)}")
@@ -87,6 +95,15 @@ class Declaration:
             if self.nonnegative and (v < 0).any():
                 raise ConfigError(f"parameter {self.name} must be ≥ 0, got {list(value)}")
         return value
+
+
+def _check_members(d: Declaration, value: tuple[str, ...]) -> None:
+    unknown_items = [v for v in value if v not in d.members]
+    if unknown_items or not value or len(set(value)) != len(value):
+        what = f"unknown {', '.join(map(repr, unknown_items))}" if unknown_items else (
+            "none given" if not value else "a name repeated")
+        raise ConfigError(f"parameter {d.name} must list one or more of {', '.join(d.members)}, each once; "
+                          f"got {list(value)} ({what})")
 
 
 def _typed(d: Declaration, value: Any) -> Any:
@@ -166,6 +183,16 @@ DECLARATIONS = (
                 "the quickest ones (now − stamp on the node's clock, less its smallest value of the last second or "
                 "two), s (0: no limit): after an overload, no command for a stale state. Needs stamps that advance "
                 "with the node's clock.", runtime=True, range=(0.0, 3600.0)),
+    Declaration("command_terms", "string_array", TERMS, "The terms summed into effort_commands (and ~/torques' "
+                "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.", runtime=True,
+                members=TERMS),
+    Declaration("input_timeout", "double", 0.0, "Seconds without a valid joint_states input after which "
+                "timeout_policy applies, and at shutdown (0: off).", runtime=True, range=(0.0, 3600.0)),
+    Declaration("timeout_policy", "string", "gravity", "What effort_commands carries after input_timeout: hold "
+                "(the last command), gravity (C(q) at the last position), zero, or stop (nothing is published).",
+                runtime=True, choices=tuple(p.value for p in TimeoutPolicy)),
+    Declaration("timeout_period", "double", 0.01, "Seconds between timeout checks, and between the policy's "
+                "commands while the input is missing.", runtime=True, range=(0.001, 1.0)),
     Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
                 "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000)),
 )
@@ -204,12 +231,15 @@ class Config:
         return not self.robot_description and not self.model_file
 
     def settings(self) -> PipelineSettings:
+        from robot_dynamics.feedforward.pipeline import PipelineSettings
+
         return PipelineSettings(
             acceleration_source=AccelerationSource(self.acceleration_source),
             cutoff_hz=self.differentiation.cutoff_frequency,
             clamp_to_effort_limits=self.clamp_to_effort_limits,
             max_input_age=self.max_input_age,
             max_input_delay=self.max_input_delay,
+            command_terms=tuple(t for t in TERMS if t in self.command_terms),
         )
 
     def applied_to(self, model: RobotModel) -> RobotModel:
