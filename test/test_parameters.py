@@ -184,7 +184,7 @@ def test_what_does_not_fit_the_model_is_a_one_line_config_error(arm, changes, me
 def test_read_params_file_applies_sections_as_rcl_does(tmp_path):
     path = tmp_path / "p.yaml"
     path.write_text(
-        "/**:\n  ros__parameters:\n    a: 1\n    payload: {mass: 2.0, com: [0, 0, 1]}\n"
+        "/**:\n  ros__parameters:\n    a: 1\n    payload: {mass: 2.0, com: [0.0, 0.0, 1.0]}\n"
         "other:\n  ros__parameters:\n    a: 5\n/ns/inverse_dynamics:\n  ros__parameters:\n    a: 3\n"
         "/**/inverse_dynamics:\n  ros__parameters:\n    b: x\n"
     )
@@ -192,7 +192,7 @@ def test_read_params_file_applies_sections_as_rcl_does(tmp_path):
         "a": 3,
         "b": "x",
         "payload.mass": 2.0,
-        "payload.com": [0, 0, 1],
+        "payload.com": [0.0, 0.0, 1.0],
     }
     assert read_params_file(path, "/inverse_dynamics")["a"] == 1
     assert read_params_file(path, "/other")["a"] == 5

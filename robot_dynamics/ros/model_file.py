@@ -10,6 +10,7 @@ from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
 from robot_dynamics.ros.parameters import Config, ConfigError
 from robot_dynamics.sources import load_model
+from robot_dynamics.sources.checks import short_name
 
 PACKAGE = "robot_dynamics"
 
@@ -27,7 +28,7 @@ def resolve_model_file(uri: str) -> Path:
         return Path(uri).expanduser()
     package, _, relative = uri[len("package://"):].partition("/")
     if not package or not relative:
-        raise ConfigError(f"model_file '{uri}': expected package://<package>/<path>")
+        raise ConfigError(f"model_file '{short_name(uri)}': expected package://<package>/<path>")
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
@@ -38,7 +39,7 @@ def resolve_model_file(uri: str) -> Path:
             return Path(__file__).resolve().parent.parent / relative
         prefixes = os.environ.get("AMENT_PREFIX_PATH", "")
         raise ConfigError(
-            f"model_file '{uri}': package '{package}' is not in the ament index "
+            f"model_file '{short_name(uri)}': package '{short_name(package)}' is not in the ament index "
             f"(AMENT_PREFIX_PATH={prefixes or '<unset>'}; source the workspace, or add the prefix that has "
             f"share/{package}): {exc}"
         ) from None
@@ -67,4 +68,4 @@ def load_configured_model(config: Config, robot_description: str | None = None) 
             raise ConfigError(f"{where}: {exc.detail}") from None
         # The resolved path is worth showing when it is not what the parameter says (a package:// URI).
         resolved = f" ({exc.source})" if exc.source and config.model_file.startswith("package://") else ""
-        raise ConfigError(f"model_file '{config.model_file}'{resolved}: {exc.detail}") from None
+        raise ConfigError(f"model_file '{short_name(config.model_file)}'{resolved}: {exc.detail}") from None

@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
+from robot_dynamics.sources.checks import short_name, usable
 
 _CONFIG = Path(__file__).resolve().parent.parent / "config"  # package data; the top-level config/ links here
 
@@ -27,7 +28,8 @@ def load_model(
     """Load a model from a URDF file path, a URDF XML string, or a DH file (.yaml/.yml).
 
     `base_link`/`tip_link` choose a URDF chain (defaults: the root, and the single leaf if there is one);
-    `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)).
+    `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)). A malformed file, or one whose
+    model cannot give a finite τ, is a ModelError with one line naming the file, the field and the problem.
     """
     text = str(source)
     if text.lstrip("\ufeff \t\r\n").startswith("<"):
@@ -36,11 +38,16 @@ def load_model(
         model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>")
     else:
         path = Path(text)
-        if not path.is_file():
-            raise ModelError(f"no such file: {path}")
+        try:
+            found = path.is_file()
+        except OSError as exc:  # a name too long for the file system
+            raise ModelError(f"cannot open the model file {short_name(text)}: {exc.strerror or exc}") from None
+        if not found:
+            raise ModelError(f"no such file: {short_name(text)}")
         if path.suffix.lower() in (".yaml", ".yml"):
             if base_link is not None or tip_link is not None:
-                raise ModelError("base_link/tip_link apply to URDF models only; a DH file is one chain", source=str(path))
+                message = "base_link/tip_link apply to URDF models only; a DH file is one chain"
+                raise ModelError(message, source=str(path))
             from robot_dynamics.sources import dh
 
             model = dh.load_dh(path)
@@ -49,5 +56,5 @@ def load_model(
 
             model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link)
     if gravity is not None:
-        model = model.with_gravity(gravity)
+        model = usable(model.with_gravity(gravity))  # a gravity of 1e308 could make τ overflow
     return model

@@ -4,7 +4,8 @@ The format (documented with an example in config/two_link_arm.yaml and the READM
 
     name: two_link_arm
     convention: standard            # standard: A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)
-                                    # modified: A_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i) (Craig; row i holds α_{i−1}, a_{i−1})
+                                    # modified: A_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)
+                                    #   (Craig; row i holds α_{i−1}, a_{i−1})
     parameters: {L1: 0.5, m1: 3.0, g: 9.81}   # optional named values; any number below may be an expression of them
     gravity: [0, -g, 0]             # required, m/s² in the base frame
     joints:
@@ -22,28 +23,28 @@ The format (documented with an example in config/two_link_arm.yaml and the READM
           # cylinder: {length: L1, radius: r, axis: x}   rod: {length: L1, axis: x}
           # box: {size: [x, y, z]}    sphere: {radius: r}    point: {}      (default: a point mass)
 
-Expressions are evaluated by a small arithmetic evaluator (+ − * / **, parentheses, pi, sqrt, sin, cos) over
-the parameters, generic in the number type: the symbolic tools evaluate the same file with sympy symbols.
+Expressions are evaluated by a small arithmetic evaluator (sources/expressions.py: + − * / **, parentheses, pi,
+sqrt, sin, cos) over the parameters, generic in the number type: the symbolic tools evaluate the same file with
+sympy symbols. Every value must come out a finite real number, and the model must give a finite τ (checks.usable).
 """
 
 from __future__ import annotations
 
-import ast
 import math
-import operator
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Joint, RigidBody, RobotModel, inertia_tensor
+from robot_dynamics.sources.checks import numbers_checked, short_name, shown, sourced, usable
+from robot_dynamics.sources.expressions import FLOAT_MATH, Expr, evaluate
+from robot_dynamics.sources.yaml_file import load_yaml
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rot_x, rot_z, trans
 
-Expr = Any  # a number, or a string expression of the parameters, as written in the file
 PRIMITIVES = ("cylinder", "rod", "box", "sphere", "point")
 _TOP_KEYS = {"name", "convention", "parameters", "gravity", "joints"}
 _JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link"}
@@ -89,62 +90,6 @@ class DHDescription:
 
 
 # ---------------------------------------------------------------------------------------------- expressions
-_BINARY: dict[type, Callable[[Any, Any], Any]] = {
-    ast.Add: operator.add,
-    ast.Sub: operator.sub,
-    ast.Mult: operator.mul,
-    ast.Div: operator.truediv,
-    ast.Pow: operator.pow,
-}
-_UNARY: dict[type, Callable[[Any], Any]] = {ast.USub: operator.neg, ast.UAdd: operator.pos}
-FLOAT_MATH: Mapping[str, Any] = {"pi": math.pi, "sqrt": math.sqrt, "sin": math.sin, "cos": math.cos}
-
-
-def evaluate(expr: Expr, names: Mapping[str, Any], where: str, functions: Mapping[str, Any] = FLOAT_MATH) -> Any:
-    """The value of a number or an arithmetic expression string, with `names` (and pi, sqrt, sin, cos) in scope."""
-    if isinstance(expr, bool) or expr is None:
-        raise ModelError(f"{where}: expected a number or an expression, got {expr!r}")
-    if isinstance(expr, (int, float)):
-        return float(expr) if functions is FLOAT_MATH else expr
-    if not isinstance(expr, str):
-        raise ModelError(f"{where}: expected a number or an expression, got {type(expr).__name__} {expr!r}")
-    try:
-        tree = ast.parse(expr.strip(), mode="eval")
-    except SyntaxError:
-        raise ModelError(f"{where}: cannot read {expr!r} as a number or an arithmetic expression") from None
-    return _eval_node(tree.body, names, functions, where, expr)
-
-
-def _eval_node(node: ast.AST, names: Mapping[str, Any], functions: Mapping[str, Any], where: str, text: str) -> Any:
-    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
-        return float(node.value) if functions is FLOAT_MATH else node.value
-    if isinstance(node, ast.Name):
-        if node.id in names:
-            return names[node.id]
-        if node.id in functions and not callable(functions[node.id]):
-            return functions[node.id]
-        known = ", ".join(sorted(names)) or "none defined"
-        raise ModelError(f"{where}: unknown name {node.id!r} in {text!r} (parameters: {known})")
-    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-        left = _eval_node(node.left, names, functions, where, text)
-        right = _eval_node(node.right, names, functions, where, text)
-        try:
-            return _BINARY[type(node.op)](left, right)
-        except ZeroDivisionError:
-            raise ModelError(f"{where}: division by zero in {text!r}") from None
-    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-        return _UNARY[type(node.op)](_eval_node(node.operand, names, functions, where, text))
-    if (
-        isinstance(node, ast.Call)
-        and isinstance(node.func, ast.Name)
-        and callable(functions.get(node.func.id))
-        and len(node.args) == 1
-        and not node.keywords
-    ):
-        return functions[node.func.id](_eval_node(node.args[0], names, functions, where, text))
-    raise ModelError(f"{where}: {text!r} is not plain arithmetic (allowed: numbers, parameters, + - * / **, pi, sqrt, sin, cos)")
-
-
 def evaluate_parameters(
     description: DHDescription, functions: Mapping[str, Any] = FLOAT_MATH, symbols: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -154,7 +99,10 @@ def evaluate_parameters(
         if symbols is not None and name in symbols:
             values[name] = symbols[name]
         else:
-            values[name] = evaluate(expr, values, f"{description.source}: parameters.{name}", functions)
+            try:
+                values[name] = evaluate(expr, values, f"parameters.{name}", functions)
+            except ModelError as exc:
+                raise sourced(exc, description.source) from None
     return values
 
 
@@ -178,7 +126,9 @@ def primitive_inertia(shape: str, mass: Any, args: Mapping[str, Any]) -> list[li
     return I
 
 
-def link_inertia(link: DHLink, mass: Any, names: Mapping[str, Any], where: str, functions: Mapping[str, Any] = FLOAT_MATH) -> list[list[Any]]:
+def link_inertia(
+    link: DHLink, mass: Any, names: Mapping[str, Any], where: str, functions: Mapping[str, Any] = FLOAT_MATH
+) -> list[list[Any]]:
     """The link's I_c (3x3 nested lists), from its explicit six values or its primitive."""
     if link.shape == "inertia":
         six = [evaluate(v, names, f"{where}.inertia", functions) for v in link.shape_args["values"]]
@@ -192,23 +142,19 @@ def link_inertia(link: DHLink, mass: Any, names: Mapping[str, Any], where: str, 
             args[key] = [evaluate(v, names, f"{where}.{link.shape}.size", functions) for v in value]
         else:
             args[key] = evaluate(value, names, f"{where}.{link.shape}.{key}", functions)
-    return primitive_inertia(link.shape, mass, args)
+    try:
+        inertia = primitive_inertia(link.shape, mass, args)
+    except OverflowError:
+        inertia = [[float("inf")]]
+    if any(isinstance(x, float) and not math.isfinite(x) for row in inertia for x in row):
+        raise ModelError(f"{where}.{link.shape}: the inertia of this {link.shape} and mass overflows")
+    return inertia
 
 
 # ---------------------------------------------------------------------------------------------- reading
 def read_dh(path: str | Path) -> DHDescription:
     """Parse a DH file into a DHDescription, checking its structure (not yet its values)."""
-    source = str(path)
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except OSError as exc:
-        raise ModelError(f"cannot read file: {exc.strerror}", source=source) from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ModelError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=source) from None
-    return parse_dh(data, source)
+    return parse_dh(load_yaml(path), str(path))
 
 
 def parse_dh(data: Any, source: str) -> DHDescription:
@@ -216,29 +162,36 @@ def parse_dh(data: Any, source: str) -> DHDescription:
     top = _mapping(data, "the file", source, _TOP_KEYS)
     convention = top.get("convention", "standard")
     if convention not in ("standard", "modified"):
-        raise ModelError(f"convention must be 'standard' or 'modified', got {convention!r}", source=source)
+        raise ModelError(f"convention must be 'standard' or 'modified', got {shown(convention)}", source=source)
     parameters = _mapping(top.get("parameters", {}) or {}, "parameters", source, None)
     for key in parameters:
         if isinstance(key, bool):
-            raise ModelError(f"parameters: YAML reads on/off/yes/no as {key}: quote the name (\"off\": ...)", source=source)
+            message = f"parameters: YAML reads on/off/yes/no as {key}: quote the name (\"off\": ...)"
+            raise ModelError(message, source=source)
         if not isinstance(key, str) or not key.isidentifier():
-            raise ModelError(f"parameters: {key!r} is not a valid name (letters, digits, _)", source=source)
+            raise ModelError(f"parameters: {shown(key)} is not a valid name (letters, digits, _)", source=source)
     gravity = _triple(_required(top, "gravity", "the file", source), "gravity", source)
     joints_data = _required(top, "joints", "the file", source)
     if not isinstance(joints_data, list) or not joints_data:
         raise ModelError("joints must be a non-empty list", source=source)
     joints = tuple(_parse_joint(j, i, source) for i, j in enumerate(joints_data))
-    return DHDescription(source, str(top.get("name", Path(source).stem)), convention, dict(parameters), gravity, joints)
+    seen: set[str] = set()
+    for index, joint in enumerate(joints):
+        if joint.name in seen:
+            raise ModelError(f"joints[{index}]: duplicate joint names: '{short_name(joint.name)}' again", source=source)
+        seen.add(joint.name)
+    name = _text(top.get("name", Path(source).stem), "name", source)
+    return DHDescription(source, name, convention, dict(parameters), gravity, joints)
 
 
 def _parse_joint(data: Any, index: int, source: str) -> DHJoint:
     where = f"joints[{index}]"
     j = _mapping(data, where, source, _JOINT_KEYS)
-    name = str(j.get("name", f"joint{index + 1}"))
-    where = f"joints[{index}] ({name})"
+    name = _text(j.get("name", f"joint{index + 1}"), f"{where}.name", source)
+    where = f"joints[{index}] ({short_name(name)})"
     kind_text = _required(j, "type", where, source)
     if kind_text not in ("revolute", "prismatic"):
-        raise ModelError(f"{where}.type must be 'revolute' or 'prismatic', got {kind_text!r}", source=source)
+        raise ModelError(f"{where}.type must be 'revolute' or 'prismatic', got {shown(kind_text)}", source=source)
     link = _parse_link(_required(j, "link", where, source), f"{where}.link", name, source)
     return DHJoint(
         name=name,
@@ -270,12 +223,13 @@ def _parse_link(data: Any, where: str, joint_name: str, source: str) -> DHLink:
         if shape in ("cylinder", "rod"):
             axis = args.get("axis", "x")
             if axis not in ("x", "y", "z"):
-                raise ModelError(f"{where}.{shape}.axis must be x, y or z, got {axis!r}", source=source)
+                raise ModelError(f"{where}.{shape}.axis must be x, y or z, got {shown(axis)}", source=source)
             args["axis"] = axis
         if shape == "box" and (not isinstance(args["size"], list) or len(args["size"]) != 3):
             raise ModelError(f"{where}.box.size must be three values [x, y, z]", source=source)
     com = _triple(link.get("com", [0, 0, 0]), f"{where}.com", source)
-    return DHLink(str(link.get("name", f"link_{joint_name}")), _required(link, "mass", where, source), com, shape, args)
+    name = _text(link.get("name", f"link_{joint_name}"), f"{where}.name", source)
+    return DHLink(name, _required(link, "mass", where, source), com, shape, args)
 
 
 _SHAPE_KEYS: dict[str, set[str]] = {
@@ -293,7 +247,9 @@ def _mapping(data: Any, where: str, source: str, allowed: set[str] | None) -> di
     if allowed is not None:
         unknown = sorted(set(map(str, data)) - allowed)
         if unknown:
-            raise ModelError(f"{where}: unknown field {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})", source=source)
+            raise ModelError(
+                f"{where}: unknown field {shown(unknown[0])} (allowed: {', '.join(sorted(allowed))})", source=source
+            )
     return data
 
 
@@ -305,13 +261,25 @@ def _required(data: Mapping[str, Any], key: str, where: str, source: str) -> Any
 
 def _triple(value: Any, where: str, source: str) -> tuple[Expr, Expr, Expr]:
     if not isinstance(value, list) or len(value) != 3:
-        raise ModelError(f"{where} must be a list of three values, got {value!r}", source=source)
+        raise ModelError(f"{where} must be a list of three values, got {shown(value)}", source=source)
     return (value[0], value[1], value[2])
 
 
+def _text(value: Any, where: str, source: str) -> str:
+    """A name: text (a number is taken as its text); anything else is refused rather than turned into a string."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return str(value)
+    raise ModelError(f"{where} must be a name (text), got {type(value).__name__} {shown(value)}", source=source)
+
+
 # ---------------------------------------------------------------------------------------------- building
-def joint_frames(convention: str, kind: int, a: float, alpha: float, d: float, theta: float) -> tuple[np.ndarray, np.ndarray]:
-    """(before, after) with A(q) = before · exp(Q_z q) · after for one DH row; q adds to θ (revolute) or d (prismatic)."""
+def joint_frames(
+    convention: str, kind: int, a: float, alpha: float, d: float, theta: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(before, after) with A(q) = before · exp(Q_z q) · after for one DH row; q adds to θ (revolute) or d
+    (prismatic)."""
     if convention == "standard":  # A = Rz(θ) Tz(d) Tx(a) Rx(α)
         if kind == REVOLUTE:
             return rot_z(theta), trans(z=d) @ trans(x=a) @ rot_x(alpha)
@@ -323,12 +291,19 @@ def joint_frames(convention: str, kind: int, a: float, alpha: float, d: float, t
 
 
 def build_model(description: DHDescription) -> RobotModel:
-    """Evaluate a DHDescription with floats into a RobotModel."""
-    src = description.source
+    """Evaluate a DHDescription with floats into a RobotModel that gives a finite τ (ModelError naming the file)."""
+    try:
+        with numbers_checked(description.source):
+            return usable(_build(description))
+    except ModelError as exc:
+        raise sourced(exc, description.source) from None
+
+
+def _build(description: DHDescription) -> RobotModel:
     names = evaluate_parameters(description)
     joints, bodies = [], []
     for index, row in enumerate(description.joints):
-        where = f"{src}: joints[{index}] ({row.name})"
+        where = f"joints[{index}] ({short_name(row.name)})"
         a, alpha, d, theta = (evaluate(getattr(row, k), names, f"{where}.{k}") for k in ("a", "alpha", "d", "theta"))
         before, after = joint_frames(description.convention, row.kind, a, alpha, d, theta)
         limit = None if row.effort_limit is None else evaluate(row.effort_limit, names, f"{where}.effort_limit")
@@ -339,14 +314,14 @@ def build_model(description: DHDescription) -> RobotModel:
         com = [evaluate(c, names, f"{where}.link.com") for c in row.link.com]
         inertia = inertia_tensor(link_inertia(row.link, mass, names, f"{where}.link"), f"{where}.link.inertia")
         bodies.append(RigidBody.of(mass, com, inertia))
-    gravity = [evaluate(g, names, f"{src}: gravity") for g in description.gravity]
+    gravity = [evaluate(g, names, "gravity") for g in description.gravity]
     return RobotModel(
         joints,
         bodies,
         gravity=gravity,
         base_link="base",
         tip_link=description.joints[-1].link.name,
-        source=src,
+        source=description.source,
     )
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Joint, RigidBody, RobotModel, inertia_tensor
+from robot_dynamics.sources.checks import numbers_checked, short_name, sourced, usable
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, rpy_matrix, transform
 
 Vector = np.ndarray
@@ -92,9 +93,16 @@ def load_urdf_string(
     tip_link: str | None = None,
     source: str = STRING_SOURCE,
 ) -> RobotModel:
-    """Build the model of the chain base_link → tip_link of a URDF given as XML text (e.g. robot_description)."""
-    tree = read_tree(_parse_xml(text, source), source)
-    return build_model(tree, base_link, tip_link)
+    """Build the model of the chain base_link → tip_link of a URDF given as XML text (e.g. robot_description);
+    the model must give a finite τ (checks.usable), and every problem is one ModelError naming the source."""
+    try:
+        with numbers_checked(source):
+            tree = read_tree(_parse_xml(text, source), source)
+            return usable(build_model(tree, base_link, tip_link))
+    except ModelError as exc:
+        raise sourced(exc, source) from None
+    except RecursionError:  # folding a subtree is recursive: a branch thousands of links deep
+        raise ModelError("the links below one link are nested too deeply to fold", source=source) from None
 
 
 def load_urdf_file(path: str | Path, *, base_link: str | None = None, tip_link: str | None = None) -> RobotModel:
@@ -116,7 +124,7 @@ def _parse_xml(text: str | bytes, source: str) -> ET.Element:
         raise ModelError(f"not a URDF: the XML does not parse ({exc})", source=source) from None
     except (ValueError, TypeError) as exc:
         raise ModelError(f"not a URDF: cannot read the text as XML ({exc})", source=source) from None
-    tag = _local_name(root.tag)
+    tag = short_name(_local_name(root.tag))
     if tag != "robot":
         raise ModelError(f"not a URDF: the top-level element is <{tag}>, expected <robot>", source=source)
     return root
@@ -154,6 +162,7 @@ def _numbers(element: ET.Element, attribute: str, count: int, where: str, source
         return np.array(default, dtype=float)
     tag = _local_name(element.tag)
     words = raw.split()
+    raw = short_name(raw)
     if len(words) != count:
         raise ModelError(
             f"{where}: <{tag} {attribute}=\"{raw}\"> must be {count} number{'s' if count > 1 else ''}, "
@@ -165,7 +174,7 @@ def _numbers(element: ET.Element, attribute: str, count: int, where: str, source
         try:
             x = float(word)
         except ValueError:
-            message = f"{where}: <{tag} {attribute}=\"{raw}\">: '{word}' is not a number"
+            message = f"{where}: <{tag} {attribute}=\"{raw}\">: '{short_name(word)}' is not a number"
             raise ModelError(message, source=source) from None
         if not np.isfinite(x):
             raise ModelError(f"{where}: <{tag} {attribute}=\"{raw}\">: '{word}' is not a finite number", source=source)
@@ -192,7 +201,7 @@ def _origin(element: ET.Element, where: str, source: str) -> Matrix:
 def _read_link(element: ET.Element, source: str) -> UrdfLink:
     """A <link> and its <inertial>, the tensor rotated into the link frame and the COM placed (not yet validated)."""
     name = _required(element, "name", "a <link>", source)
-    where = f"link '{name}'"
+    where = f"link '{short_name(name)}'"
     inertial = _child(element, "inertial")
     if inertial is None:
         return UrdfLink(name, RigidBody())
@@ -213,10 +222,11 @@ def _read_link(element: ET.Element, source: str) -> UrdfLink:
 def _read_joint(element: ET.Element, source: str) -> UrdfJoint:
     """A <joint> with its type, parent, child, origin, axis, effort limit and mimic."""
     name = _required(element, "name", "a <joint>", source)
-    where = f"joint '{name}'"
+    where = f"joint '{short_name(name)}'"
     kind = _required(element, "type", where, source)
     if kind not in _JOINT_TYPES:
-        raise ModelError(f"{where}: unknown joint type '{kind}' (URDF knows {', '.join(_JOINT_TYPES)})", source=source)
+        known = ", ".join(_JOINT_TYPES)
+        raise ModelError(f"{where}: unknown joint type '{short_name(kind)}' (URDF knows {known})", source=source)
     links = []
     for tag in ("parent", "child"):
         linked = _child(element, tag)
@@ -270,7 +280,10 @@ def read_tree(robot: ET.Element, source: str) -> UrdfTree:
         seen.add(joint.name)
         for role, link in (("parent", joint.parent), ("child", joint.child)):
             if link not in links:
-                message = f"joint '{joint.name}': {role} link '{link}' is not defined; {_known(links, link)}"
+                message = (
+                    f"joint '{short_name(joint.name)}': {role} link '{short_name(link)}' is not defined; "
+                    f"{_known(links, link)}"
+                )
                 raise ModelError(message, source=source)
         if joint.child in tree.parent_joint:
             other = tree.parent_joint[joint.child]
@@ -310,9 +323,9 @@ def _descendants(tree: UrdfTree, link: str) -> list[str]:
 def _known(links: dict[str, UrdfLink], name: str) -> str:
     """A hint for an unknown link name: close matches, else a few of the known names."""
     close = difflib.get_close_matches(name, list(links), n=3, cutoff=0.5)
-    guess = ("did you mean " + " or ".join(f"'{c}'" for c in close) + "? ") if close else ""
+    guess = ("did you mean " + " or ".join(f"'{short_name(c)}'" for c in close) + "? ") if close else ""
     names = list(links)
-    shown = ", ".join(f"'{n}'" for n in names[:8])
+    shown = ", ".join(f"'{short_name(n)}'" for n in names[:8])
     more = f" and {len(names) - 8} more" if len(names) > 8 else ""
     return f"{guess}known links: {shown}{more}"
 
@@ -323,7 +336,7 @@ def choose_ends(tree: UrdfTree, base_link: str | None, tip_link: str | None) -> 
     base = tree.root if base_link is None else base_link
     for role, name in (("base_link", base), ("tip_link", tip_link)):
         if name is not None and name not in tree.links:
-            raise ModelError(f"unknown {role} '{name}': {_known(tree.links, name)}", source=tree.source)
+            raise ModelError(f"unknown {role} '{short_name(name)}': {_known(tree.links, name)}", source=tree.source)
     if tip_link is not None:
         return base, tip_link
     leaves = [name for name in _descendants(tree, base) if not tree.child_joints[name]]
