@@ -1,6 +1,7 @@
 """A fork server for the robustness tests: loads each file in a child process of its own, with a deadline.
 
     python test/refusal_server.py      # then one JSON request per line on stdin, one JSON answer per line on stdout
+    Server(env, cwd).ask(tool=..., ...)  # the same from a test
 
 The server imports the package (and sympy, MuJoCo, the bag tools) once; each request forks a child that runs one
 entry point — `robot_dynamics.load_model`, `process`'s node setup for a params file, a `robot-dynamics` command line
@@ -18,16 +19,47 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import sys
 import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 POLL = 0.005  # s between checks on a child
+DEADLINE = 10.0  # s: a child still running by then counts as a hang
+
+
+class Server:
+    """The tests' side: the server as a subprocess (environment `env`, working directory `cwd`); one request, one
+    answer."""
+
+    def __init__(self, env: dict[str, str] | None, cwd: Path) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, str(Path(__file__).resolve())],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=cwd,
+        )
+        assert self.process.stdout is not None
+        assert json.loads(self.process.stdout.readline()) == {"ready": True}
+
+    def ask(self, **request: Any) -> dict[str, Any]:
+        assert self.process.stdin is not None and self.process.stdout is not None
+        self.process.stdin.write(json.dumps({"deadline": DEADLINE, **request}) + "\n")
+        self.process.stdin.flush()
+        return json.loads(self.process.stdout.readline())
+
+    def close(self) -> None:
+        if self.process.stdin is not None:
+            self.process.stdin.close()
+        self.process.wait(timeout=30)
 
 
 def preload() -> None:
@@ -92,7 +124,7 @@ def serve_one(request: dict) -> dict:
                 sys.stdout.flush()
                 sys.stderr.flush()
                 os._exit(code)
-        deadline = time.monotonic() + float(request.get("deadline", 10.0))
+        deadline = time.monotonic() + float(request.get("deadline", DEADLINE))
         status = None
         while status is None:
             done, raw = os.waitpid(pid, os.WNOHANG)

@@ -14,49 +14,18 @@ checked here through `process`, which reads them as the node's parameters with t
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
 
 import pytest
 from conftest_ros import RosEnv, ros_env  # noqa: F401 (fixture)
 from malformed import CASES, MODEL_CASES, Case
+from refusal_server import DEADLINE, Server
 
 from robot_dynamics.ros.processes import node_executable
-
-HERE = Path(__file__).resolve().parent
-DEADLINE = 10.0  # s: a file not refused by then counts as a hang
-
-
-class Server:
-    """The fork server: one request, one answer (see refusal_server.py)."""
-
-    def __init__(self, env: dict[str, str], cwd: Path) -> None:
-        self.process = subprocess.Popen(
-            [sys.executable, str(HERE / "refusal_server.py")],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-            env=env,
-            cwd=cwd,
-        )
-        assert self.process.stdout is not None
-        assert json.loads(self.process.stdout.readline()) == {"ready": True}
-
-    def ask(self, **request: Any) -> dict[str, Any]:
-        assert self.process.stdin is not None and self.process.stdout is not None
-        self.process.stdin.write(json.dumps({"deadline": DEADLINE, **request}) + "\n")
-        self.process.stdin.flush()
-        return json.loads(self.process.stdout.readline())
-
-    def close(self) -> None:
-        if self.process.stdin is not None:
-            self.process.stdin.close()
-        self.process.wait(timeout=30)
 
 
 @pytest.fixture(scope="module")

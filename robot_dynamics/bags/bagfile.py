@@ -2,7 +2,8 @@
 
 Reading: `BagReader` opens a bag directory (or a bare .mcap/.db3 file), lists its topics, and iterates the raw CDR
 of chosen connections. A missing, truncated or corrupt bag — whether that shows when opening or halfway through
-the messages — becomes a BagError (a ModelError, so the command line prints one line and exits 2).
+the messages — becomes a BagError (a ModelError, so the command line prints one line and exits 2) that says in the
+user's terms which part of the bag is bad and how (bag_errors.py), never the library's own text.
 
 Writing: `BagWriter` is rosbags' Writer (bag format version 9, Jazzy's; sqlite3 or mcap) plus `write_block`, which
 writes many messages of several topics interleaved — message i of every topic, then message i+1 — from batches of
@@ -30,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_dynamics.bags.bag_errors import METADATA, explain, metadata_problem
 from robot_dynamics.errors import ModelError
 
 if TYPE_CHECKING:
@@ -69,7 +71,7 @@ def _reader_errors() -> tuple[type[BaseException], ...]:
     # Corrupt bytes surface as whatever the parsing step trips over: a bad length overflows a seek, a bad opcode
     # indexes past an end, lz4 raises RuntimeError. Caught only around rosbags' own reading calls.
     errors: list[type[BaseException]] = [ReaderError, apsw.Error, struct.error, OSError, EOFError, ValueError, KeyError,
-                                         TypeError, IndexError, ArithmeticError, RuntimeError]
+                                         TypeError, IndexError, ArithmeticError, RuntimeError, MemoryError]
     try:
         from backports import zstd
 
@@ -100,16 +102,19 @@ class BagReader:
         path = self.path
         if not path.exists():
             raise BagError(f"no such bag: {path}")
-        if path.is_dir() and not (path / "metadata.yaml").is_file():
+        if path.is_dir() and not (path / METADATA).is_file():
             raise BagError(
                 f"{path} is not a rosbag2 bag: it has no metadata.yaml (a recording that was killed? "
                 "`ros2 bag reindex` rebuilds it)"
             )
+        problem = metadata_problem(path) if path.is_dir() else None
+        if problem is not None:
+            raise BagError(f"cannot read bag {path}: {problem}")
         try:
             reader = Reader(path)
             reader.open()
         except _reader_errors() as exc:
-            raise BagError(f"cannot read bag {path}: {_one_line(exc)}") from None
+            raise BagError(f"cannot read bag {path}: {explain(exc, path)}") from None
         self._reader = reader
 
     def close(self) -> None:
@@ -171,14 +176,32 @@ class BagReader:
         """The same messages in lists of up to `size` (one Python layer less per message than `messages`)."""
         errors = _reader_errors()
         iterator = self.reader.messages(connections=list(connections), start=start_ns)
+        check_rows = self.storage == "sqlite3"  # a column holds whatever was written into the database
+        read = 0
         while True:
             try:
                 chunk = list(islice(iterator, size))
             except errors as exc:
-                raise BagError(f"cannot read bag {self.path}: {_one_line(exc)}") from None
+                raise BagError(f"cannot read bag {self.path}: {explain(exc, self.path, after=read)}") from None
             if not chunk:
                 return
+            if check_rows:
+                _check_rows(chunk, self.path, read)
+            read += len(chunk)
             yield chunk
+
+
+def _check_rows(chunk: list[tuple[Any, int, bytes]], path: Path, before: int) -> None:
+    """Every row an integer timestamp and bytes: sqlite3 hands back any type a damaged or hand-edited row holds."""
+    for k, (_, timestamp, data) in enumerate(chunk):
+        if type(timestamp) is not int:
+            problem = f"a timestamp that is {type(timestamp).__name__}, not an integer"
+        elif not isinstance(data, (bytes, memoryview)):
+            problem = f"data that is {type(data).__name__}, not bytes"
+        else:
+            continue
+        raise BagError(f"cannot read bag {path}: message {before + k + 1} in its sqlite3 database has {problem} "
+                       "(a damaged or edited row)")
 
 
 def _one_line(exc: BaseException) -> str:

@@ -87,7 +87,9 @@ def from_bag(
     except ModelError:
         raise
     except Exception as exc:  # rosbags raises its own types for every kind of broken bag
-        raise ModelError(f"cannot read the bag: {' '.join(str(exc).split())}", source=str(bag)) from None
+        from robot_dynamics.bags.bag_errors import explain
+
+        raise ModelError(f"cannot read the bag: {explain(exc, bag)}", source=str(bag)) from None
     if len(rows) < 2:
         raise ModelError(
             f"{topic} has {len(rows)} JointState message(s): a trajectory needs at least 2", source=str(bag)
