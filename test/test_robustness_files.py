@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 from conftest_ros import RosEnv, ros_env  # noqa: F401 (fixture)
-from malformed import CASES, MODEL_CASES, Case
+from malformed import CASES, J0, MODEL_CASES, Case, dh
 from refusal_server import DEADLINE, Server
 
 from robot_dynamics.ros.processes import node_executable
@@ -108,6 +108,15 @@ def test_derive_demo_and_sim_refuse_every_model_file_with_one_line(server, folde
     for case in MODEL_CASES:
         answer = server.ask(tool="cli", argv=TOOLS[tool](str(folder / case.filename), folder))
         assert_refused(case, folder, answer["code"], answer["stderr"], f"robot-dynamics {tool}: error: ")
+
+
+def test_derive_symbolic_refuses_a_power_it_would_expand_without_end(server, folder):
+    """Fine as floats ((0.5 - 0.5 + 1)**1e10 = 1), but with L1 a symbol sympy would expand it for ever."""
+    case = Case("dh_symbolic_power", "dh", dh(a="'(L1 - 0.5 + 1)**10**10'"), (f"{J0}.a", "exponent beyond"))
+    path = case.write(folder)
+    assert server.ask(tool="library", path=str(path))["code"] == 0  # the numeric model loads
+    answer = server.ask(tool="cli", argv=["derive", "--symbolic", str(path)])
+    assert_refused(case, folder, answer["code"], answer["stderr"], "robot-dynamics derive: error: ")
 
 
 # ---------------------------------------------------------------------------------------------- the real executables

@@ -5,7 +5,8 @@ cos) over the parameters, generic in the number type: floats for the numeric cor
 Whatever the text, the answer is a value or a one-line ModelError naming the field — never a traceback and never a
 hang: results must be finite real numbers (no NaN, Inf, overflow, math domain error or complex value), and a power
 whose result could not be a float (`10**10**10`) is refused before it is computed, so Python's exact integers
-(the symbolic tools keep integer literals exact) never grow without bound.
+(the symbolic tools keep integer literals exact) never grow without bound; nor may a symbolic base be raised to an
+exponent beyond ±MAX_SYMBOLIC_EXPONENT.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ Expr = Any  # a number, or a string expression of the parameters, as written in 
 FLOAT_MATH: Mapping[str, Any] = {"pi": math.pi, "sqrt": math.sqrt, "sin": math.sin, "cos": math.cos}
 MAX_EXPRESSION = 2000  # characters: far beyond any hand-written expression, and the parser's work stays small
 _FLOAT_DIGITS = 308  # a power beyond 10**308 cannot be a float
+MAX_SYMBOLIC_EXPONENT = 64  # a robot's closed forms need squares; sympy would expand (a + b)**n into n + 1 terms
 _ALLOWED = "allowed: numbers, parameters, + - * / **, pi, sqrt, sin, cos"
 
 _BINARY: dict[type, Callable[[Any, Any], Any]] = {
@@ -80,7 +82,13 @@ def _checked(value: Any, where: str, text: Any) -> Any:
 
 
 def _power(base: Any, exponent: Any, where: str, text: str) -> Any:
-    """base ** exponent, refused up front when the result would be beyond a float (exact integers would grow)."""
+    """base ** exponent, refused up front when the result would be beyond a float (exact integers would grow), or
+    when a symbolic base gets an exponent that the symbolic tools would expand without end ((L1 + 1)**10**10)."""
+    if isinstance(exponent, numbers.Real) and not isinstance(base, numbers.Real):
+        if abs(float(exponent)) > MAX_SYMBOLIC_EXPONENT:
+            raise ModelError(
+                f"{where}: {shown(text)} has an exponent beyond ±{MAX_SYMBOLIC_EXPONENT} for the symbolic tools"
+            )
     if isinstance(base, numbers.Real) and isinstance(exponent, numbers.Real):
         try:
             b, e = abs(float(base)), float(exponent)
