@@ -96,6 +96,8 @@ def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = No
         assert mass_matrix is not None
         return {"data": mass_matrix.reshape(*mass_matrix.shape[:-2], -1)}
     if output.quantity == "terms":
+        import numpy as np  # here: the table itself loads without numpy (the --help of every command)
+
         t = ev.terms
         rows = (t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.total, ev.command)
         return {"effort": np.concatenate(rows, axis=-1)}

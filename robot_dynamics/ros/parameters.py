@@ -9,6 +9,7 @@ and for every parameter change, `process` for the params file and its flags. QoS
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -378,7 +379,7 @@ def _params_file_problem(key: str, value: Any) -> str | None:
     elif value is not None and not isinstance(value, _SCALARS):
         return f"must be a number, a string, a boolean or a list of them, got {type(value).__name__} {shown(value)}"
     numbers = value if isinstance(value, list) else [value]
-    if any(isinstance(x, float) and not np.isfinite(x) for x in numbers):
+    if any(isinstance(x, float) and not math.isfinite(x) for x in numbers):
         return f"must be finite, got {shown(value)}"
     if key.startswith(QOS_PREFIX) and key.endswith(".depth"):
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
