@@ -9,8 +9,9 @@ Every run is three processes on this machine plus this orchestrator (which only 
 - the node under test: `inverse_dynamics_node --ros-args --params-file config/panda_node.yaml` with every term
   topic on (~/torques, inertia, coriolis, gravity, friction, external, mass_matrix) and its default executor
   (rclpy.experimental.EventsExecutor in a spin_once loop; `--executor single_threaded` for rclpy's default) — or
-  the bare relay, which copies the input's positions into a Float64MultiArray and does nothing else (rclpy's
-  default executor, `rclpy.spin`);
+  the bare relay, which copies the input's positions into a Float64MultiArray and does nothing else (on the
+  node's own EventsExecutor spin_once loop, the fastest rclpy allows here; `--relay-executor single_threaded`:
+  rclpy's default executor and `rclpy.spin`);
 - a receiver of `effort_commands` that records arrival times (wall clock; EventsExecutor, the lighter instrument).
 Which input an output answers is found by its content: the receiver precomputes, with the node's own pipeline,
 the exact bytes of τ for every input (for the relay: of the positions), so latency = arrival − input stamp per
@@ -84,7 +85,7 @@ def trajectory_samples(count: int, rate: float) -> tuple[list[str], np.ndarray, 
 
 def node_parameters() -> dict[str, Any]:
     """The node's parameters: config/panda_node.yaml plus NODE_OVERRIDES, as {dotted name: value}."""
-    from robot_dynamics.ros.parameters import read_params_file
+    from robot_dynamics.ros.params_file import read_params_file
 
     return read_params_file(PANDA_PARAMS, "/inverse_dynamics") | NODE_OVERRIDES
 
@@ -270,8 +271,8 @@ def role_listener(args: argparse.Namespace) -> int:
 
 
 def role_relay(args: argparse.Namespace) -> int:
-    """The baseline: copy each input's positions into a Float64MultiArray; rclpy's default executor and spin()
-    (or, with --relay-executor events, the node's own executor and spin_once loop, for comparison)."""
+    """The baseline: copy each input's positions into a Float64MultiArray; the node's own executor and spin_once
+    loop (or, with --relay-executor single_threaded, rclpy's default executor and spin(), for comparison)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState

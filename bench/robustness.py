@@ -116,7 +116,8 @@ def expected_table(count: int, params: Path) -> dict[bytes, int]:
     from robot_dynamics.cdr.decode import JointStateValues
     from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure, read_params_file
+    from robot_dynamics.ros.parameters import configure
+    from robot_dynamics.ros.params_file import read_params_file
 
     config = configure(read_params_file(params, "/inverse_dynamics"))
     pipeline = FeedforwardPipeline(

@@ -207,11 +207,11 @@ class DemoClient:
     def __init__(self, joints: list[str]) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-
-        from robot_dynamics.ros.node import make_executor
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
+
+        from robot_dynamics.ros.running import make_executor
 
         self.joints = joints
         self.context = rclpy.Context()

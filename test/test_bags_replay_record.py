@@ -14,7 +14,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bagutil import PANDA_JOINTS, TWO_LINK_JOINTS, cli_command, panda_urdf, rclpy_messages, read_topic, topics_of, trajectory_states, write_bag
+from bagutil import (
+    PANDA_JOINTS,
+    TWO_LINK_JOINTS,
+    cli_command,
+    panda_urdf,
+    rclpy_messages,
+    read_topic,
+    topics_of,
+    trajectory_states,
+    write_bag,
+)
 from conftest_ros import DEADLINE, RosEnv, ros_env  # noqa: F401 (fixture)
 
 from robot_dynamics.ros.processes import ManagedProcess

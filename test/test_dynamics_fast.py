@@ -8,10 +8,9 @@ random unit axes, rotated `before`/`after` frames and physically valid, rotated 
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
-
-import dataclasses
 
 import numba
 import numpy as np
@@ -22,7 +21,7 @@ from hypothesis import strategies as st
 from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.model import Joint, RigidBody, RobotModel
-from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rpy_matrix, transform, trans
+from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rpy_matrix, trans, transform
 
 RTOL = 1e-10
 

@@ -23,8 +23,18 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from bagutil import PANDA_JOINTS, TWO_LINK, TWO_LINK_JOINTS, State, cli_command, jointstate_cdr, read_topic, typestore
-from bagutil import topics_of, write_bag
+from bagutil import (
+    PANDA_JOINTS,
+    TWO_LINK,
+    TWO_LINK_JOINTS,
+    State,
+    cli_command,
+    jointstate_cdr,
+    read_topic,
+    topics_of,
+    typestore,
+    write_bag,
+)
 from conftest_ros import ros_context, ros_env  # noqa: F401 (fixtures)
 
 GOLDEN = Path(__file__).parent / "golden" / "outputs.json.gz"

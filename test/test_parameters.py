@@ -15,16 +15,8 @@ from robot_dynamics import load_model
 from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.pipeline import PipelineSettings
 from robot_dynamics.ros.model_file import load_configured_model, resolve_model_file
-from robot_dynamics.ros.parameters import (
-    DECLARATIONS,
-    RUNTIME,
-    ConfigError,
-    configure,
-    help_text,
-    offered_qos,
-    read_params_file,
-    unknown,
-)
+from robot_dynamics.ros.parameters import DECLARATIONS, RUNTIME, ConfigError, configure, help_text, unknown
+from robot_dynamics.ros.params_file import offered_qos, read_params_file
 from robot_dynamics.ros.processes import ament_prefixes
 from robot_dynamics.sources import default_model_path
 

@@ -86,8 +86,8 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
         "process", help="compute every message's torques and terms offline: an output bag, CSV and plot",
         description="Compute τ and its terms for every JointState of a bag, in batches, with the node's model, "
         "checks and acceleration source; write a bag with the node's output topics and types, and optionally a "
-        "CSV (one row per message) and a PNG (one panel per joint). Messages the node would drop are skipped and "
-        "counted by reason. Node parameters come from --params (the node's parameters file) and the flags below.",
+        "CSV (one row per message) and a PNG (one panel per joint). Messages the node would reject are rejected "
+        "here too and counted by reason. Node parameters come from --params (the node's parameters file) and the flags below.",
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
     p.add_argument("--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params")

@@ -110,7 +110,7 @@ class NodeSetup:
 
     def qos(self, topic: str) -> Any:
         """The offered QoS of the node's publisher on `topic` (resolved), for the bag's metadata."""
-        from robot_dynamics.ros.parameters import offered_qos
+        from robot_dynamics.ros.params_file import offered_qos
 
         depth, reliability = offered_qos(self.parameters, topic)
         return qos_profile(depth=depth, reliability=reliability)
@@ -118,7 +118,7 @@ class NodeSetup:
 
 def node_setup(options: NodeOptions) -> NodeSetup:
     """The model, the pipeline and the outputs exactly as the node makes them at start-up (ros.parameters)."""
-    from robot_dynamics.ros.parameters import offered_qos
+    from robot_dynamics.ros.params_file import offered_qos
 
     config, pipeline, given, notes = node_pipeline(options)
     topics = []
@@ -132,7 +132,8 @@ def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[
     """(config, pipeline, the parameters as given, notes): the node's configuration and pipeline from a params
     file and flags, as the node makes them at start-up (no rclpy: `annotate` uses it too)."""
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure, read_params_file, unknown
+    from robot_dynamics.ros.parameters import configure, unknown
+    from robot_dynamics.ros.params_file import read_params_file
 
     given: dict[str, Any] = {}
     notes = []
@@ -156,8 +157,6 @@ def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[
         notes.append("max_input_delay is ignored offline: it compares stamps with the node's clock")
     if config.terms_decimation > 1:
         notes.append("terms_decimation is ignored offline: every input's terms are written")
-    if given.get("max_input_delay", 0.0):
-        notes.append("max_input_delay is ignored offline: it compares stamps with the node's clock")
     if config.input_timeout > 0:
         notes.append("input_timeout is ignored offline: a bag's inputs do not stop")
     return config, pipeline, given, notes

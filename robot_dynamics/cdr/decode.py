@@ -17,10 +17,10 @@ from robot_dynamics.cdr.layout import (
     ENCAPSULATION_SIZE,
     STAMP,
     CdrError,
+    Cursor,
     Dimension,
     JointStateLayout,
     Slot,
-    Cursor,
     parse_layout,
 )
 

@@ -1,6 +1,6 @@
 """The lecture's Lagrange–Euler terms with the sums reordered: O(n) per sample, compiled with numba.
 
-These are the same D(q) q̈, h(q, q̇) and C(q) as `explicit.py` (docs/model.md, "The same terms in O(n)"):
+These are the same D(q) q̈, h(q, q̇) and C(q) as `explicit.py` (docs/model.md#reordered-sums):
 
     Δ_k = M_k Q_k M_k⁻¹                      joint k's generator in the base frame, a twist (ω_k, v_k)
     P_j = T_j J_j T_jᵀ                       link j's pseudo-inertia in the base frame

@@ -6,20 +6,15 @@
 The per-input work is `feedforward.FeedforwardPipeline`, the outputs are `feedforward.outputs.OUTPUTS`, the
 parameters `ros.parameters.DECLARATIONS`; this module only wires them to topics, diagnostics and signals.
 
-The structure follows ros2/examples' minimal rclpy nodes (a Node subclass, a small main), with two departures,
-both for reasons seen on the target machine: the process installs its own SIGINT/SIGTERM handlers (an rclpy process
-was seen ignoring SIGTERM), and it spins with a `spin_once` loop (rclpy.experimental.EventsExecutor's `spin()` does
-not dispatch in these wheels; the loop also publishes /diagnostics, so no timer is needed with either executor).
+The structure follows ros2/examples' minimal rclpy nodes (a Node subclass, a small main); how the process runs —
+its own signal handlers, a spin_once loop, a shutdown that cannot hang — is ros.running.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
-import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -29,7 +24,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -64,15 +59,13 @@ from robot_dynamics.ros.parameters import (
     declare,
     unknown,
 )
+from robot_dynamics.ros.running import EXIT_CONFIG_ERROR, StopRequest, make_executor, shut_down, spin_until_stopped
 from robot_dynamics.ros.timeout import CommandTimeout
 from robot_dynamics.ros.trajectory import TrajectoryAnnotator
 
 NODE_NAME = "inverse_dynamics"
 WARNING_PERIOD_NS = 1_000_000_000  # throttled warnings: at most one per reason per second
 MATCH_CHECK_PERIOD_NS = 100_000_000  # a new subscriber of ~/torques, the terms, ~/mass_matrix gets them from then on
-SPIN_TIMEOUT = 0.1  # s: how long one spin_once may block, so signals and diagnostics are seen within it
-SHUTDOWN_DEADLINE = 1.5  # s after a signal: if cleanup has not finished by then, leave anyway (the 2 s promise)
-EXIT_CONFIG_ERROR = 2
 
 
 def default_qos() -> QoSProfile:
@@ -335,73 +328,6 @@ def _one_line(text: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- running it
-class StopRequest:
-    """SIGINT and SIGTERM set an event that the spin loop checks at least every SPIN_TIMEOUT seconds.
-
-    rclpy's own handlers are not installed (SignalHandlerOptions.NO): ours are plain Python handlers, which run in
-    the main thread as soon as spin_once returns, whatever the executor.
-    """
-
-    def __init__(self) -> None:
-        self.event = threading.Event()
-        self.signal: int | None = None
-
-    def install(self) -> StopRequest:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, _frame: object) -> None:
-        self.signal = signum
-        self.event.set()
-
-    def is_set(self) -> bool:
-        return self.event.is_set()
-
-
-def make_executor(kind: str, context: Any = None) -> Executor:
-    """rclpy's SingleThreadedExecutor, or the experimental EventsExecutor (only ever driven by spin_once)."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
-
-
-def spin_until_stopped(node: InverseDynamicsNode, executor: Executor, stop: StopRequest) -> int:
-    """spin_once until a signal, a fatal model error or an external shutdown; the exit code."""
-    context = node.context
-    while not stop.is_set() and context.ok():
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        if node.fatal_error is not None:
-            print(f"{EXECUTABLE}: error: {node.fatal_error}", file=sys.stderr, flush=True)
-            return EXIT_CONFIG_ERROR
-        node.tick()
-    return 0
-
-
-def shut_down(node: Node | None, executor: Executor | None) -> None:
-    """Destroy the node, stop the executor, shut rclpy down; a watchdog leaves if any of it hangs."""
-    watchdog = threading.Timer(SHUTDOWN_DEADLINE, _leave_now)
-    watchdog.daemon = True
-    watchdog.start()
-    try:
-        if executor is not None:
-            executor.shutdown(timeout_sec=0.5)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    finally:
-        watchdog.cancel()
-
-
-def _leave_now() -> None:
-    # The EventsExecutor's shutdown was seen to hang in these wheels: never let that keep a stopped node alive.
-    sys.stderr.flush()
-    sys.stdout.flush()
-    os._exit(0)
-
-
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """The non-ROS arguments (only --help); everything after --ros-args is rclpy's."""
     return executable_parser().parse_args(list(rclpy.utilities.remove_ros_args(list(argv)))[1:])
@@ -434,7 +360,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # 1 kHz path (a full collection over rclpy, numpy and numba's objects was a multi-millisecond pause).
         gc.collect()
         gc.freeze()
-        return spin_until_stopped(node, executor, stop)
+        return spin_until_stopped(node, executor, stop, EXECUTABLE)
     finally:
         if node is not None and node.context.ok() and node.fatal_error is None:
             try:
