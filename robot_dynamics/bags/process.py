@@ -132,7 +132,7 @@ def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[
     """(config, pipeline, the parameters as given, notes): the node's configuration and pipeline from a params
     file and flags, as the node makes them at start-up (no rclpy: `annotate` uses it too)."""
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure, unknown
+    from robot_dynamics.ros.parameters import configure, ignored_offline, unknown
     from robot_dynamics.ros.params_file import read_params_file
 
     given: dict[str, Any] = {}
@@ -151,14 +151,7 @@ def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[
         pipeline = FeedforwardPipeline(model, config.joints or (), config.settings())
     except ValueError as exc:
         raise ModelError(f"parameter {exc}") from None
-    if config.max_input_age > 0:
-        notes.append("max_input_age is ignored offline: it compares stamps with the node's clock")
-    if given.get("max_input_delay", 0.0):
-        notes.append("max_input_delay is ignored offline: it compares stamps with the node's clock")
-    if config.terms_decimation > 1:
-        notes.append("terms_decimation is ignored offline: every input's terms are written")
-    if config.input_timeout > 0:
-        notes.append("input_timeout is ignored offline: a bag's inputs do not stop")
+    notes += ignored_offline(config)
     return config, pipeline, given, notes
 
 

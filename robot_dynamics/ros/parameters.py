@@ -48,6 +48,7 @@ class Declaration:
     per_joint: bool = False  # 1 value for every joint, or one per joint (model order)
     nonnegative: bool = False
     members: tuple[str, ...] = ()  # a string_array's allowed items: at least one, each at most once
+    offline: str = ""  # why `process` cannot apply it (it says so when the parameter is set); "" = it applies
 
     @property
     def constraints(self) -> str:
@@ -177,23 +178,26 @@ DECLARATIONS = (
     Declaration("clamp_to_effort_limits", "bool", True, "Clamp effort_commands to the URDF <limit effort>; clamps "
                 "are counted.", runtime=True),
     Declaration("max_input_age", "double", 0.0, "Reject inputs older than this by the node's clock, s (0: no limit).",
-                runtime=True, range=(0.0, 86400.0)),
+                runtime=True, range=(0.0, 86400.0), offline="it compares stamps with the node's clock"),
     Declaration("max_input_delay", "double", 0.0, "Reject inputs that reach the node more than this later than "
                 "the quickest ones (now − stamp on the node's clock, less its smallest value of the last second or "
                 "two), s (0: no limit): after an overload, no command for a stale state. Needs stamps that advance "
-                "with the node's clock.", runtime=True, range=(0.0, 3600.0)),
+                "with the node's clock.", runtime=True, range=(0.0, 3600.0),
+                offline="it compares stamps with the node's clock"),
     Declaration("command_terms", "string_array", TERMS, "The terms summed into effort_commands (and ~/torques' "
                 "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.", runtime=True,
                 members=TERMS),
     Declaration("input_timeout", "double", 0.0, "Seconds without a valid joint_states input after which "
-                "timeout_policy applies, and at shutdown (0: off).", runtime=True, range=(0.0, 3600.0)),
+                "timeout_policy applies, and at shutdown (0: off).", runtime=True, range=(0.0, 3600.0),
+                offline="a bag's inputs do not stop"),
     Declaration("timeout_policy", "string", "gravity", "What effort_commands carries after input_timeout: hold "
                 "(the last command), gravity (C(q) at the last position), zero, or stop (nothing is published).",
                 runtime=True, choices=tuple(p.value for p in TimeoutPolicy)),
     Declaration("timeout_period", "double", 0.01, "Seconds between timeout checks, and between the policy's "
                 "commands while the input is missing.", runtime=True, range=(0.001, 1.0)),
     Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
-                "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000)),
+                "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000),
+                offline="every input's terms are written"),
 )
 BY_NAME = {d.name: d for d in DECLARATIONS}
 RUNTIME = frozenset(d.name for d in DECLARATIONS if d.runtime)
@@ -313,6 +317,12 @@ def help_text() -> str:
         extra = f"; {d.constraints}" if d.constraints else ""
         lines.append(f"  {d.name} = {default}  [{d.type}, {kind}{extra}]\n      {d.description}")
     return "\n".join(lines)
+
+
+def ignored_offline(config: Config) -> list[str]:
+    """A note for each parameter set away from its default that `process` cannot apply, and why."""
+    return [f"{d.name} is ignored offline: {d.offline}" for d in DECLARATIONS
+            if d.offline and config.values[d.name] != d.default]
 
 
 def unknown(names: Any) -> list[str]:
