@@ -5,14 +5,18 @@
     >>> terms = arm.inverse_dynamics(q, qd, qdd)      # terms.inertia, .coriolis, .gravity, ..., .total
 """
 
-from robot_dynamics.errors import ModelError, StateError
-from robot_dynamics.model import Friction, Joint, RigidBody, RobotModel, Terms, Wrench
+from robot_dynamics.errors import ModelError, ModelWarning, StateError
+from robot_dynamics.model import Branch, Drives, Friction, Joint, Mimic, RigidBody, RobotModel, Terms, Wrench
 from robot_dynamics.sources import default_model_path, load_model
 
 __all__ = [
+    "Branch",
+    "Drives",
     "Friction",
     "Joint",
+    "Mimic",
     "ModelError",
+    "ModelWarning",
     "RigidBody",
     "RobotModel",
     "StateError",

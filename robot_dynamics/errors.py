@@ -18,3 +18,8 @@ class ModelError(ValueError):
 
 class StateError(ModelError):
     """A joint state (q, q̇, q̈) does not fit the model: wrong shape, or not finite."""
+
+
+class ModelWarning(UserWarning):
+    """A model loads, but something in it is suspect (e.g. an inertia that is not physically valid); the message
+    says what and where. `RobotModel.warnings` keeps the texts; the loaders issue each once."""

@@ -16,16 +16,22 @@ from typing import Callable, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from robot_dynamics import linkage as tree
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
+from robot_dynamics.linkage import Linkage
 from robot_dynamics.parts import (
+    Branch,
+    Drives,
     Friction,
     Joint,
+    Mimic,
     RigidBody,
     Terms,
     Wrench,
     WrenchFrame,
+    checked_drives,
     checked_friction,
     checked_scalar,
     checked_vector,
@@ -41,8 +47,14 @@ Method = Literal["fast", "explicit"]
 class RobotModel:
     """A serial chain with its rigid bodies, and the Lagrange–Euler terms of its inverse dynamics.
 
-    A model is a value: `with_gravity`, `with_payload`, `with_friction` and `with_wrench` return a new model and
-    leave this one as it is. The constructor builds the compiled kernels' tables (and their scratch) once.
+    A model is a value: `with_gravity`, `with_payload`, `with_friction`, `with_wrench` and `with_drives` return a new
+    model and leave this one as it is. The constructor builds the compiled kernels' tables (and their scratch) once.
+
+    `joints` and `bodies` are the chain from the base to the tip (the tip frame is in the last joint's frame);
+    `branches` are moving joints off it. A joint with a `mimic` follows another; the model's inputs and outputs are
+    its independent joints (`joint_names`), and every term is projected onto them (linkage.py). `warnings` None:
+    the bodies are checked here (a physically invalid one is a warning, or a ModelError with `strict_inertia`);
+    a tuple: a loader checked them and these are its warnings.
     """
 
     def __init__(
@@ -59,25 +71,36 @@ class RobotModel:
         payload: RigidBody | None = None,
         friction: Friction | None = None,
         wrench: Wrench | None = None,
+        branches: tuple[Branch, ...] = (),
+        drives: Drives | None = None,
+        strict_inertia: bool = False,
+        warnings: tuple[str, ...] | None = None,
+        friction_from_urdf: bool = False,
     ) -> None:
         if not joints:
             raise ModelError("the chain has no moving joints", source=source)
         if len(bodies) != len(joints):
             raise ModelError(f"{len(joints)} joints but {len(bodies)} link bodies", source=source)
-        names = [j.name for j in joints]
-        if len(set(names)) != len(names):
-            raise ModelError(f"duplicate joint names in {names}", source=source)
-        for joint, body in zip(joints, bodies):
-            body.validate(f"{source}: body of the link moved by joint '{joint.name}'")
-        n = len(joints)
+        self._linkage = Linkage.of(joints, branches, source)
+        all_bodies = [*bodies, *(b.body for b in branches)]
+        found = []
+        for joint, body in zip(self._linkage.joints, all_bodies):
+            problem = body.check(f"{source}: body of the link moved by joint '{joint.name}'")
+            if problem is not None and warnings is None:
+                if strict_inertia:
+                    raise ModelError(problem)
+                found.append(f"{problem}; loaded as given (strict_inertia refuses it)")
+        n = self._linkage.dof
         if payload is not None:
             payload.validate("payload")
         self._source = source
         self._base_link = base_link
         self._tip_link = tip_link
         self._locked_joints = tuple(locked_joints)
-        self._joints = tuple(joints)
+        self._joints = tuple(self._linkage.joints[k] for k in self._linkage.independent)
+        self._chain_joints = tuple(joints)
         self._bodies = tuple(bodies)
+        self._branches = tuple(branches)
         self._tip = np.eye(4) if tip is None else np.array(tip, dtype=float)
         self._gravity = checked_vector(gravity, 3, "gravity")
         self._payload = payload if payload is not None and payload.mass > 0.0 else None  # mass 0: no payload
@@ -85,8 +108,24 @@ class RobotModel:
         self._friction = checked_friction(f.viscous, f.coulomb, f.smoothing, n)
         w = Wrench(np.zeros(3), np.zeros(3)) if wrench is None else wrench
         self._wrench = checked_wrench(w.force, w.torque, w.frame)
-        self._chain = self._build_chain()
-        self._kernel = fast.Kernel.of(self._chain, self._friction.table(n), self._wrench.vector())
+        d = Drives.none(n) if drives is None else drives
+        self._drives = checked_drives(n, *(getattr(d, key) for key in Drives.FIELDS), joint_names=self.joint_names)
+        self._strict_inertia = bool(strict_inertia)
+        self._warnings = tuple(found) if warnings is None else tuple(warnings)
+        self._friction_from_urdf = bool(friction_from_urdf)
+        if self._payload is not None:
+            all_bodies[len(joints) - 1] = all_bodies[len(joints) - 1] + self._payload.transformed(self._tip)
+        self._paths = tuple(self._linkage.chains(all_bodies, self._gravity, self._tip))
+        loads = (self._friction.table(n), self._wrench.vector(), self._drives.table())
+        if self._linkage.plain:
+            self._kernel: fast.Kernel | fast.TreeKernel = fast.Kernel.of(self._paths[0], *loads)
+            self._terms, self._mass, self._jacobian, self._pose = (
+                fast.inverse_dynamics, fast.mass_matrix, fast.tip_jacobian, fast.tip_pose)
+        else:
+            maps = [self._linkage.path_coordinates(p) for p in range(len(self._paths))]
+            self._kernel = fast.TreeKernel.of(list(self._paths), maps, n, *loads)
+            self._terms, self._mass, self._jacobian, self._pose = (
+                fast.tree_inverse_dynamics, fast.tree_mass_matrix, fast.tree_tip_jacobian, fast.tree_tip_pose)
 
     # ------------------------------------------------------------------ plain facts
     @property
@@ -104,17 +143,38 @@ class RobotModel:
 
     @property
     def locked_joints(self) -> tuple[str, ...]:
-        """Moving joints off the chain, held at position 0 when the model was loaded."""
+        """Moving joints off the chain, held at position 0 (a mimic of one: at its offset) when it was loaded."""
         return self._locked_joints
 
     @property
     def joints(self) -> tuple[Joint, ...]:
+        """The independent joints: the model's inputs and outputs, in its order."""
         return self._joints
 
     @property
+    def chain_joints(self) -> tuple[Joint, ...]:
+        """The chain's joints from the base to the tip, mimic joints included (`joints` for a plain chain)."""
+        return self._chain_joints
+
+    @property
     def bodies(self) -> tuple[RigidBody, ...]:
-        """Each link's own body in its frame, without the payload."""
+        """Each chain link's own body in its frame, without the payload (one per `chain_joints`)."""
         return self._bodies
+
+    @property
+    def branches(self) -> tuple[Branch, ...]:
+        """Moving joints off the chain (and the bodies they move)."""
+        return self._branches
+
+    @property
+    def mimic_joints(self) -> tuple[str, ...]:
+        """The joints that follow another (of the chain and of the branches)."""
+        return tuple(j.name for j in self._linkage.joints if j.mimic is not None)
+
+    @property
+    def linkage(self) -> Linkage:
+        """Every moving joint, which independent joint drives it, and the paths the dynamics takes."""
+        return self._linkage
 
     @property
     def joint_names(self) -> list[str]:
@@ -146,13 +206,45 @@ class RobotModel:
         return self._wrench
 
     @property
-    def chain(self) -> Chain:
-        """The arrays the dynamics reads (read-only), payload and gravity included."""
-        return self._chain
+    def drives(self) -> Drives:
+        return self._drives
 
     @property
-    def kernel(self) -> fast.Kernel:
-        """The compiled kernels' tables and scratch, for calling `dynamics.fast` directly."""
+    def warnings(self) -> tuple[str, ...]:
+        """What was found suspect at load (each one line); the loaders issue them as ModelWarning."""
+        return self._warnings
+
+    @property
+    def urdf_friction(self) -> tuple[Vector, Vector]:
+        """(viscous, coulomb) per independent joint from the URDF's <dynamics damping friction>, a mimic joint's
+        reflected onto the joint it follows (a² damping, |a| friction); zeros where the file gives none."""
+        viscous, coulomb = np.zeros(self.dof), np.zeros(self.dof)
+        for joint, (d, a, _) in zip(self._linkage.joints, self._linkage.coordinates):
+            viscous[int(d)] += a * a * joint.damping
+            coulomb[int(d)] += abs(a) * joint.friction
+        return viscous, coulomb
+
+    @property
+    def is_chain(self) -> bool:
+        """A plain serial chain: no mimic joints, no branches."""
+        return self._linkage.plain
+
+    @property
+    def chain(self) -> Chain:
+        """The arrays the dynamics reads (read-only), payload and gravity included; a plain chain's only."""
+        if not self._linkage.plain:
+            raise ModelError(f"{self.source}: the model has mimic joints or moving branches, so it is not one serial "
+                             "chain (its dynamics is a tree of paths: RobotModel.paths)")
+        return self._paths[0]
+
+    @property
+    def paths(self) -> tuple[Chain, ...]:
+        """The chains the dynamics is taken along, base to leaf (path 0 to the tip); one for a plain chain."""
+        return self._paths
+
+    @property
+    def kernel(self) -> fast.Kernel | fast.TreeKernel:
+        """The compiled kernels' tables and scratch, for calling `dynamics.fast` directly (a TreeKernel: tree_*)."""
         return self._kernel
 
     def describe(self) -> str:
@@ -162,11 +254,22 @@ class RobotModel:
         if self._payload is not None:
             extra.append(f"payload {self._payload.mass:g} kg")
         if self._friction.active:
-            extra.append("friction")
+            extra.append("friction (URDF <dynamics>)" if self._friction_from_urdf else "friction")
+        if self._drives.active:
+            extra.append("drives")
         if self._wrench.active:
             extra.append(f"wrench ({self._wrench.frame} frame)")
+        if self.mimic_joints:
+            extra.append(f"mimic {','.join(self.mimic_joints)}")
         if self.locked_joints:
             extra.append(f"locked {','.join(self.locked_joints)}")
+        given = [j for j in self._linkage.joints if j.damping or j.friction]
+        if given and not self._friction_from_urdf:
+            damping = ",".join(f"{j.damping:g}" for j in given)
+            friction = ",".join(f"{j.friction:g}" for j in given)
+            extra.append(f"URDF <dynamics> of {len(given)} joints not used (damping {damping}; friction {friction})")
+        if self._warnings:
+            extra.append(f"{len(self._warnings)} warning{'s' if len(self._warnings) > 1 else ''} at load")
         g = ", ".join(f"{v:g}" for v in self._gravity)
         tail = f"; {'; '.join(extra)}" if extra else ""
         return f"{self.source}: {self.dof}-DoF {kinds} chain {self.base_link} → {self.tip_link}, g = ({g}){tail}"
@@ -191,7 +294,35 @@ class RobotModel:
 
     def with_friction(self, viscous: ArrayLike = 0.0, coulomb: ArrayLike = 0.0, smoothing: float = 1e-3) -> RobotModel:
         """This model with per-joint viscous (N·m·s/rad) and Coulomb (N·m) friction; scalars apply to every joint."""
-        return self._with(friction=checked_friction(viscous, coulomb, smoothing, self.dof))
+        return self._with(friction=checked_friction(viscous, coulomb, smoothing, self.dof), friction_from_urdf=False)
+
+    def with_urdf_friction(self, smoothing: float = 1e-3) -> RobotModel:
+        """This model with the URDF's <dynamics damping friction> as its friction (`urdf_friction`): opt-in, since
+        the values are often meant for a simulator."""
+        viscous, coulomb = self.urdf_friction
+        try:
+            friction = checked_friction(viscous, coulomb, smoothing, self.dof)
+        except ModelError as exc:
+            raise ModelError(f"URDF <dynamics>: {exc}") from None
+        return self._with(friction=friction, friction_from_urdf=True)
+
+    def with_drives(
+        self,
+        drives: Drives | None = None,
+        *,
+        gear_ratio: ArrayLike = 1.0,
+        armature: ArrayLike = 0.0,
+        rotor_inertia: ArrayLike = 0.0,
+        viscous: ArrayLike = 0.0,
+        coulomb_positive: ArrayLike = 0.0,
+        coulomb_negative: ArrayLike | None = None,
+    ) -> RobotModel:
+        """This model with a drive per joint (see `Drives`): a Drives value, or its fields (a scalar applies to every
+        joint). Motor-side values are reflected by the gear ratio; the drive torque is the term `drive`."""
+        if drives is None:
+            drives = checked_drives(self.dof, gear_ratio, armature, rotor_inertia, viscous, coulomb_positive,
+                                    coulomb_negative, joint_names=self.joint_names)
+        return self._with(drives=drives)
 
     def with_wrench(
         self, force: ArrayLike = (0, 0, 0), torque: ArrayLike = (0, 0, 0), frame: WrenchFrame = "tip"
@@ -211,62 +342,82 @@ class RobotModel:
             "payload": self._payload,
             "friction": self._friction,
             "wrench": self._wrench,
+            "branches": self._branches,
+            "drives": self._drives,
+            "strict_inertia": self._strict_inertia,
+            "warnings": self._warnings,
+            "friction_from_urdf": self._friction_from_urdf,
         }
-        return RobotModel(list(self._joints), list(self._bodies), **{**settings, **changes})  # type: ignore[arg-type]
+        return RobotModel(list(self._chain_joints), list(self._bodies), **{**settings, **changes})  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ the terms
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
-        """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw, for one state (n,) or a batch (N, n)."""
+        """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw + τ_drive, for one state (n,) or a batch (N, n)."""
         if method == "fast":
             if not _ready3(q, qd, qdd):
                 q, qd, qdd = self._states(q, qd, qdd, finite=False)
             try:  # the compiled kernel checks shapes and finiteness itself, so the good path pays for it once
-                out = fast.inverse_dynamics(self._kernel, q, qd, qdd)  # type: ignore[arg-type]
+                out = self._terms(self._kernel, q, qd, qdd)  # type: ignore[arg-type]
             except StateError:
                 self._states(q, qd, qdd)  # names the offending array
                 raise
-            return Terms(out[0], out[1], out[2], out[3], out[4], out[5])
+            return Terms(out[0], out[1], out[2], out[3], out[4], out[5], out[6])
         if method != "explicit":
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
-        # The reference: the lecture's sums, numpy's friction and Jᵀw from the Jacobian, added up in Terms.
+        # The reference: the lecture's sums, numpy's friction, drives and Jᵀw from the Jacobian, added up in Terms.
         q, qd, qdd = self._states(q, qd, qdd)
-        inertia, coriolis, gravity = explicit.lagrange_terms(self._chain, q, qd, qdd)
+        if self._linkage.plain:
+            inertia, coriolis, gravity = explicit.lagrange_terms(self._paths[0], q, qd, qdd)
+        else:
+            inertia, coriolis, gravity = tree.lagrange_terms(self._linkage, self._paths, q, qd, qdd)
         friction = self._friction.torque(qd) if self._friction.active else np.zeros(q.shape)
         external = self._jacobian_external_term(q) if self._wrench.active else np.zeros(q.shape)
-        return Terms(inertia, coriolis, gravity, friction, external)
+        drive = self._drives.torque(qd, qdd, self._friction.smoothing) if self._drives.active else None
+        return Terms(inertia, coriolis, gravity, friction, external, drive)
 
-    def mass_matrix(self, q: ArrayLike, *, method: Method = "fast") -> Matrix:
-        """D(q), (n, n) — or (N, n, n) for a batch of configurations."""
+    def mass_matrix(self, q: ArrayLike, *, method: Method = "fast", armature: bool = False) -> Matrix:
+        """D(q), (n, n) — or (N, n, n) for a batch of configurations; `armature`: D + diag(armature + G² J_m), the
+        drives' inertia added on the diagonal (the mass matrix a motor sees)."""
         if method == "explicit":
             (q,) = self._states(q)
-            return explicit.mass_matrix(self._chain, q)
-        return self._fast(fast.mass_matrix, q)
+            if self._linkage.plain:
+                D = explicit.mass_matrix(self._paths[0], q)
+            else:
+                D = tree.mass_matrix(self._linkage, self._paths, q)
+        else:
+            D = self._fast(self._mass, q)
+        if armature and self._drives.active:
+            n = np.arange(self.dof)
+            D[..., n, n] += self._drives.reflected_armature
+        return D
 
     def coefficients(self, q: ArrayLike) -> tuple[Matrix, Matrix, Vector]:
         """The lecture's coefficients at one configuration: D_ic (n, n), h_icd (n, n, n) and C_i (n,)."""
         (q,) = self._states(q)
         if q.ndim != 1:
             raise StateError(f"coefficients takes one configuration of shape ({self.dof},), got {q.shape}")
-        return explicit.coefficients(self._chain, q)
+        if self._linkage.plain:
+            return explicit.coefficients(self._paths[0], q)
+        return tree.coefficients(self._linkage, self._paths, q)
 
     def tip_pose(self, q: ArrayLike) -> Matrix:
         """The tip frame's pose in the base frame, (4, 4) — or (N, 4, 4) for a batch."""
-        return self._fast(fast.tip_pose, q)
+        return self._fast(self._pose, q)
 
     def tip_jacobian(self, q: ArrayLike) -> Matrix:
         """The tip's geometric Jacobian in the base frame, (6, n) or (N, 6, n): rows (velocity of the tip origin; ω)."""
-        return self._fast(fast.tip_jacobian, q)
+        return self._fast(self._jacobian, q)
 
     def external_term(self, q: ArrayLike) -> Vector:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
         zero = np.zeros_like(q)
-        return fast.inverse_dynamics(self._kernel, q, zero, zero)[4]
+        return self._terms(self._kernel, q, zero, zero)[4]  # type: ignore[arg-type]
 
     def _jacobian_external_term(self, q: Vector) -> Vector:
         """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
-        J = fast.tip_jacobian(self._kernel, q)
-        R = fast.tip_pose(self._kernel, q)[..., :3, :3] if self._wrench.frame == "tip" else None
+        J = self._jacobian(self._kernel, q)  # type: ignore[arg-type]
+        R = self._pose(self._kernel, q)[..., :3, :3] if self._wrench.frame == "tip" else None  # type: ignore[arg-type]
         w = self._wrench.on_base(R)
         return np.einsum("...ij,...i->...j", J, w)
 
@@ -280,25 +431,6 @@ class RobotModel:
         except StateError:
             self._states(q)  # names the problem
             raise
-
-    def _build_chain(self) -> Chain:
-        bodies = list(self._bodies)
-        if self._payload is not None:
-            bodies[-1] = bodies[-1] + self._payload.transformed(self._tip)
-        chain = Chain(
-            kinds=np.array([j.kind for j in self._joints], dtype=np.int64),
-            axes=np.array([j.axis for j in self._joints], dtype=float),
-            before=np.array([j.before for j in self._joints], dtype=float),
-            after=np.array([j.after for j in self._joints], dtype=float),
-            pseudo_inertia=np.array([b.pseudo_inertia() for b in bodies]),
-            mass=np.array([b.mass for b in bodies]),
-            com=np.array([b.com for b in bodies]),
-            gravity=self._gravity.copy(),
-            tip=self._tip.copy(),
-        )
-        for a in vars(chain).values():
-            a.flags.writeable = False  # the kernel tables are built from these: changing them would not reach them
-        return chain
 
     def _states(self, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[np.float64]]:
         """q, q̇, q̈ as C-contiguous float64, checked: one shape (n,) or (N, n) and, if `finite`, no NaN or Inf."""
@@ -348,9 +480,12 @@ def _ready3(q: object, qd: object, qdd: object) -> bool:
 
 
 __all__ = [
+    "Branch",
     "Chain",
+    "Drives",
     "Friction",
     "Joint",
+    "Mimic",
     "PRISMATIC",
     "REVOLUTE",
     "RigidBody",

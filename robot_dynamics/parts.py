@@ -19,9 +19,13 @@ from robot_dynamics.spatial import REVOLUTE, Matrix
 Vector = NDArray[np.float64]
 WrenchFrame = Literal["tip", "base"]
 
-# Physical validity is checked with a tolerance relative to the body's own scale, so that rounding in a file
-# (a cylinder's inertia written to six digits) is not called unphysical.
+# Physical validity is checked with tolerances relative to the body's own scale, so that rounding in a file (a
+# cylinder's inertia written to six digits, an exporter's 1e-35 for a zero) is not called unphysical. The scale is
+# the larger of the largest principal moment and the body's mass a millimetre from an axis: a point mass's inertia
+# is all round-off, and relative to the tensor alone its noise would be 100 %.
 _VALIDITY_RTOL = 1e-9
+_TRIANGLE_RTOL = 1e-6
+_SCALE_LENGTH = 1e-3  # m
 # A joint's axis must be a unit vector to this tolerance (Joint.of divides by the norm, leaving ~1e-16).
 _UNIT_TOLERANCE = 1e-9
 
@@ -78,28 +82,51 @@ class RigidBody:
         return RigidBody(m, c, I_o - m * (float(c @ c) * np.eye(3) - np.outer(c, c)))
 
     def validate(self, where: str) -> None:
-        """Raise ModelError unless m ≥ 0, everything is finite, I_c is symmetric and the pseudo-inertia J ⪰ 0.
+        """Raise ModelError unless the body is well-formed (`check`) and physically valid (no violation)."""
+        problem = self.check(where)
+        if problem is not None:
+            raise ModelError(problem)
 
-        J ⪰ 0 is the full condition for a physically realisable body (Wensing, Kim & Slotine 2017): it implies
-        I_c ⪰ 0 and the triangle inequalities Ixx + Iyy ≥ Izz of the principal moments.
+    def check(self, where: str) -> str | None:
+        """Raise ModelError unless m ≥ 0, everything is finite and I_c is symmetric; return what is physically
+        wrong with the body beyond round-off (one line naming `where` and the numbers), or None.
+
+        Physically valid is the pseudo-inertia J ⪰ 0 (Wensing, Kim & Slotine 2017): equivalently the principal
+        moments of I_c are ≥ 0 and satisfy the triangle inequality Ixx + Iyy ≥ Izz. Both are tested with
+        tolerances relative to the body's scale (see _SCALE_LENGTH), so that round-off is not a violation.
         """
         if not (np.isfinite(self.mass) and np.all(np.isfinite(self.com)) and np.all(np.isfinite(self.inertia))):
             raise ModelError(f"{where}: mass, centre of mass and inertia must be finite numbers")
         if self.mass < 0.0:
             raise ModelError(f"{where}: negative mass {self.mass:g} kg")
         I = self.inertia
-        scale = max(float(np.max(np.abs(I))), 1e-300)
-        if np.max(np.abs(I - I.T)) > _VALIDITY_RTOL * scale:
+        if np.max(np.abs(I - I.T)) > _VALIDITY_RTOL * max(float(np.max(np.abs(I))), 1e-300):
             raise ModelError(f"{where}: inertia tensor is not symmetric")
         moments = np.linalg.eigvalsh(I)
-        if moments[0] < -_VALIDITY_RTOL * scale:
-            raise ModelError(f"{where}: inertia not physically valid: a principal moment is negative ({moments[0]:g})")
         a, b, c = moments
-        if a + b < c - 1e-6 * scale:
-            raise ModelError(
-                f"{where}: inertia not physically valid: principal moments {a:g}, {b:g}, {c:g} break the triangle "
-                "inequality (the two smaller must add to at least the largest)"
-            )
+        scale = max(float(np.max(np.abs(moments))), self.mass * _SCALE_LENGTH**2, 1e-300)
+        shown = f"principal moments {a:g}, {b:g}, {c:g} kg·m²"
+        if a < -_VALIDITY_RTOL * scale:
+            return f"{where}: inertia not physically valid: a principal moment is negative ({a:g}; {shown})"
+        if a + b < c - _TRIANGLE_RTOL * scale:
+            return (f"{where}: inertia not physically valid: {shown} break the triangle inequality "
+                    f"({a:g} + {b:g} < {c:g}: the two smaller must add to at least the largest)")
+        return None
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A joint that follows another: q = multiplier · q_joint + offset (and q̇, q̈ scaled by the multiplier)."""
+
+    joint: str  # the independent joint it follows
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("multiplier", "offset"):
+            value = getattr(self, name)
+            if not (isinstance(value, numbers.Real) and np.isfinite(value)):
+                raise ModelError(f"mimic of joint '{self.joint}': {name} must be a finite number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -107,6 +134,8 @@ class Joint:
     """One moving joint: A(q) = before · exp(Q q) · after, Q about/along the unit `axis` in the frame between.
 
     `axis` is a unit float64 (3,) array and before/after are (4, 4); `Joint.of` normalises an axis of any length.
+    `mimic`: the joint follows another one instead of being an input of its own. `damping` and `friction` are a
+    URDF's <dynamics> values, kept as read (a model's friction uses them only when asked: with_urdf_friction).
     """
 
     name: str
@@ -115,9 +144,19 @@ class Joint:
     before: Matrix
     after: Matrix
     effort_limit: float | None = None
+    mimic: Mimic | None = None
+    damping: float = 0.0  # URDF <dynamics damping>, N·m·s/rad or N·s/m
+    friction: float = 0.0  # URDF <dynamics friction>, N·m or N
 
     def __post_init__(self) -> None:
         where = f"joint '{self.name}'"
+        if self.mimic is not None and not isinstance(self.mimic, Mimic):
+            raise ModelError(f"{where}: mimic must be a Mimic, got {self.mimic!r}")
+        if self.mimic is not None and self.mimic.joint == self.name:
+            raise ModelError(f"{where}: a joint cannot mimic itself")
+        for name in ("damping", "friction"):
+            if not (isinstance(getattr(self, name), numbers.Real) and np.isfinite(getattr(self, name))):
+                raise ModelError(f"{where}: {name} must be a finite number, got {getattr(self, name)!r}")
         _require_array(self.axis, (3,), f"{where}: axis", "Joint.of")
         _require_array(self.before, (4, 4), f"{where}: before", "Joint.of")
         _require_array(self.after, (4, 4), f"{where}: after", "Joint.of")
@@ -133,6 +172,9 @@ class Joint:
         before: ArrayLike,
         after: ArrayLike,
         effort_limit: float | None = None,
+        mimic: Mimic | None = None,
+        damping: float = 0.0,
+        friction: float = 0.0,
     ) -> Joint:
         """A joint from numbers and lists, its axis scaled to unit length (ModelError for an axis of length 0)."""
         a = np.array(axis, dtype=float).reshape(3)
@@ -140,11 +182,24 @@ class Joint:
         if not norm > 1e-12:
             raise ModelError(f"joint '{name}': axis {a.tolist()} has no direction")
         before, after = np.array(before, dtype=float), np.array(after, dtype=float)
-        return cls(name, kind, a / norm, before, after, effort_limit)
+        return cls(name, kind, a / norm, before, after, effort_limit, mimic, float(damping), float(friction))
 
     @property
     def kind_name(self) -> str:
         return "revolute" if self.kind == REVOLUTE else "prismatic"
+
+
+@dataclass(frozen=True)
+class Branch:
+    """A moving joint off the chain, with the body it moves: a gripper finger whose joint mimics a chain joint.
+
+    `parent` names the moving joint (of the chain or of an earlier branch) whose link it hangs on; None: the base.
+    `joint.before` is then given in that joint's link frame (the base frame for None).
+    """
+
+    joint: Joint
+    body: RigidBody
+    parent: str | None = None
 
 
 @dataclass(frozen=True)
@@ -168,6 +223,57 @@ class Friction:
     def torque(self, qd: Vector) -> Vector:
         """τ_f for one state (n,) or a batch (N, n)."""
         return self.viscous * qd + self.coulomb * np.tanh(qd / self.smoothing)
+
+
+@dataclass(frozen=True)
+class Drives:
+    """Each joint's motor and gearbox, as the Robotics Toolbox models them; (n,) float64 arrays, one per joint.
+
+    The gear ratio G is motor turns per joint turn (its sign is the motor's direction, it is never 0). The rotor
+    inertia J_m, the viscous friction B and the Coulomb friction per direction are on the motor side; `armature`
+    is inertia given directly on the joint side. Reflected to the joint:
+
+        τ_drive = (armature + G² J_m) q̈ + G² B q̇ + |G| c(q̇),   c = coulomb_positive · tanh(q̇/s) for q̇ ≥ 0,
+                                                                   coulomb_negative · tanh(q̇/s) for q̇ < 0,
+
+    s the friction smoothing; both Coulomb values are magnitudes (≥ 0).
+    """
+
+    gear_ratio: Vector
+    armature: Vector
+    rotor_inertia: Vector
+    viscous: Vector
+    coulomb_positive: Vector
+    coulomb_negative: Vector
+
+    FIELDS = ("gear_ratio", "armature", "rotor_inertia", "viscous", "coulomb_positive", "coulomb_negative")
+
+    @classmethod
+    def none(cls, n: int) -> Drives:
+        """No drives: gear ratio 1, everything else 0."""
+        return cls(np.ones(n), *(np.zeros(n) for _ in range(5)))
+
+    @property
+    def active(self) -> bool:
+        """Whether any joint's drive adds a torque (a gear ratio alone adds none)."""
+        return bool(np.any(self.table()))
+
+    @property
+    def reflected_armature(self) -> Vector:
+        """armature + G² J_m per joint: the drive's inertia seen at the joint, which adds to D's diagonal."""
+        return self.armature + self.gear_ratio**2 * self.rotor_inertia
+
+    def table(self) -> Matrix:
+        """(n, 4) rows as the compiled kernel reads them: (armature + G² J_m, G² B, |G| c⁺, |G| c⁻)."""
+        G = self.gear_ratio
+        return np.column_stack([self.reflected_armature, G**2 * self.viscous, np.abs(G) * self.coulomb_positive,
+                                np.abs(G) * self.coulomb_negative])
+
+    def torque(self, qd: Vector, qdd: Vector, smoothing: float) -> Vector:
+        """τ_drive for one state (n,) or a batch (N, n), in numpy (the reference for the kernel's)."""
+        armature, viscous, positive, negative = self.table().T
+        coulomb = np.where(qd >= 0.0, positive, negative) * np.tanh(qd / smoothing)
+        return armature * qdd + viscous * qd + coulomb
 
 
 @dataclass(frozen=True)
@@ -204,7 +310,8 @@ class Wrench:
 class Terms:
     """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum.
 
-    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w; leave `total` out and it is added up here.
+    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w + τ_drive; leave `total` out and it is added up here, and leave
+    `drive` out for a model without drives (zeros).
     """
 
     inertia: Vector  # D(q) q̈
@@ -212,11 +319,21 @@ class Terms:
     gravity: Vector  # C(q)
     friction: Vector  # τ_f(q̇)
     external: Vector  # +Jᵀ w
+    drive: Vector = None  # type: ignore[assignment]  # τ_drive(q̇, q̈): armature, motor friction
     total: Vector = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
-        if self.total is None:
-            self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external
+        if self.drive is None:
+            self.drive = np.zeros_like(self.inertia)
+            if self.total is None:
+                self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external
+        elif self.total is None:
+            self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external + self.drive
+
+    def rows(self, index: object) -> Terms:
+        """Every term (and the total) indexed alike: `terms.rows(keep)` for rows, `terms.rows((..., order))`."""
+        return Terms(self.inertia[index], self.coriolis[index], self.gravity[index], self.friction[index],  # type: ignore[index]
+                     self.external[index], self.drive[index], self.total[index])  # type: ignore[index]
 
 
 # ---------------------------------------------------------------------------------------------- checked numbers
@@ -270,6 +387,41 @@ def checked_wrench(force: ArrayLike, torque: ArrayLike, frame: object) -> Wrench
     return Wrench(force, torque, frame)  # type: ignore[arg-type]
 
 
+def checked_drives(
+    n: int,
+    gear_ratio: ArrayLike = 1.0,
+    armature: ArrayLike = 0.0,
+    rotor_inertia: ArrayLike = 0.0,
+    viscous: ArrayLike = 0.0,
+    coulomb_positive: ArrayLike = 0.0,
+    coulomb_negative: ArrayLike | None = None,
+    *,
+    joint_names: list[str] | None = None,
+    prefix: str = "drive.",
+) -> Drives:
+    """Drives for n joints, checked: each value a scalar for every joint or one per joint; the gear ratio finite
+    and non-zero, the rest ≥ 0. `coulomb_negative` None: the same as `coulomb_positive` (symmetric)."""
+    if coulomb_negative is None:
+        coulomb_negative = coulomb_positive
+    given = dict(gear_ratio=gear_ratio, armature=armature, rotor_inertia=rotor_inertia, viscous=viscous,
+                 coulomb_positive=coulomb_positive, coulomb_negative=coulomb_negative)
+    values = {key: checked_per_joint(value, n, prefix + key) for key, value in given.items()}
+
+    def joint(k: int) -> str:
+        return f"joint '{joint_names[k]}'" if joint_names is not None else f"joint {k + 1}"
+
+    zero = np.flatnonzero(values["gear_ratio"] == 0.0)
+    if len(zero):
+        raise ModelError(f"{prefix}gear_ratio must not be 0 ({joint(int(zero[0]))}): a motor turns the joint through it")
+    for key in Drives.FIELDS[1:]:
+        negative = np.flatnonzero(values[key] < 0.0)
+        if len(negative):
+            k = int(negative[0])
+            hint = " (a magnitude: the Robotics Toolbox writes Tc⁻ negative)" if key == "coulomb_negative" else ""
+            raise ModelError(f"{prefix}{key} must be ≥ 0, got {values[key][k]:g} for {joint(k)}{hint}")
+    return Drives(**values)
+
+
 def checked_per_joint(value: ArrayLike, n: int, name: str) -> Vector:
     """A scalar for every joint, or one value per joint."""
     if np.ndim(value) == 0:
@@ -295,12 +447,16 @@ def inertia_tensor(value: ArrayLike, name: str) -> Matrix:
 
 
 __all__ = [
+    "Branch",
+    "Drives",
     "Friction",
     "Joint",
+    "Mimic",
     "RigidBody",
     "Terms",
     "Wrench",
     "WrenchFrame",
+    "checked_drives",
     "checked_friction",
     "checked_per_joint",
     "checked_scalar",

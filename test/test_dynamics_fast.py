@@ -144,9 +144,10 @@ def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
         q, qd, qdd = state(9, 5, batch=batch)
         block = fast.inverse_dynamics(model.kernel, q, qd, qdd)
         terms = model.inverse_dynamics(q, qd, qdd)
-        for row, name in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "total")):
+        for row, name in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "drive", "total")):
             np.testing.assert_array_equal(block[row], getattr(terms, name))
-        np.testing.assert_array_equal(block[5], block[0] + block[1] + block[2] + block[3] + block[4])
+        np.testing.assert_array_equal(block[6], block[0] + block[1] + block[2] + block[3] + block[4])
+        assert not block[5].any()  # no drives: the drive row stays zero and τ is the sum of the other five
         out = np.full_like(block, np.nan)
         assert fast.inverse_dynamics(model.kernel, q, qd, qdd, out=out) is out
         np.testing.assert_array_equal(out, block)
@@ -156,7 +157,7 @@ def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
     with pytest.raises(StateError, match="out must be a writeable C-contiguous float64 array"):
         fast.mass_matrix(model.kernel, q, out=np.empty((5, 5), dtype=np.float32))
     with pytest.raises(StateError, match="output block does not fit"):
-        fast.inverse_dynamics(model.kernel, q, q, q, out=np.empty((6, 4)))
+        fast.inverse_dynamics(model.kernel, q, q, q, out=np.empty((7, 4)))
 
 
 @pytest.mark.parametrize("frame", ["tip", "base"])
@@ -193,12 +194,14 @@ def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
 
 def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
     model = chain_model(14, 3)
-    with pytest.raises(ModelError, match=r"friction must be \(3, 3\) and the wrench \(7,\), got \(2, 3\)"):
+    with pytest.raises(ModelError, match=r"friction must be \(3, 3\), the wrench \(7,\) and the drives \(3, 4\), got \(2, 3\)"):
         fast.Kernel.of(model.chain, np.zeros((2, 3)), np.zeros(7))
-    with pytest.raises(ModelError, match=r"got \(3, 3\) and \(6,\)"):
+    with pytest.raises(ModelError, match=r"got \(3, 3\), \(6,\) and \(3, 4\)"):
         fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(6))
+    with pytest.raises(ModelError, match=r"got \(3, 3\), \(7,\) and \(3, 3\)"):
+        fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(7), np.zeros((3, 3)))
     k = model.kernel
-    with pytest.raises(ModelError, match=r"Kernel.loads must be a C-contiguous float64 array of shape \(31,\)"):
+    with pytest.raises(ModelError, match=r"Kernel.loads must be a C-contiguous float64 array of shape \(44,\)"):
         fast.Kernel(k.links, k.loads[:-3].copy(), k.work, k.chunk_work, k.dof)
     with pytest.raises(ModelError, match=r"Kernel.work must be"):
         fast.Kernel(k.links, k.loads, np.zeros((2, k.work.shape[1])), k.chunk_work, k.dof)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -504,14 +506,117 @@ def test_floating_and_planar_joints_off_the_chain_cannot_be_locked(kind):
     load(hand_urdf(finger_kind=kind).replace('parent link="hand"', 'parent link="base"'), tip_link="hand")  # on the base: fine
 
 
-def test_mimic_joint_on_the_chain():
-    with pytest.raises(ModelError, match=r"joint 'j2' on the chain base → l2 mimics joint 'j1'"):
-        load(two_link(extra_second='<mimic joint="j1" multiplier="2"/>'))
+def projected(full, coordinates, q, qd, qdd):
+    """A full model's terms and mass matrix driven along q_full = G q + b and projected: τ = Gᵀ τ_full, Gᵀ D G."""
+    G = np.zeros((len(coordinates), len(q)))
+    b = np.zeros(len(coordinates))
+    for row, (d, a, offset) in enumerate(coordinates):
+        G[row, d], b[row] = a, offset
+    terms = full.inverse_dynamics(G @ q + b, G @ qd, G @ qdd)
+    return G.T @ terms.total, G.T @ terms.gravity, G.T @ full.mass_matrix(G @ q + b) @ G
 
 
-def test_off_chain_joint_mimicking_a_chain_joint():
-    with pytest.raises(ModelError, match=r"joint 'f2' hangs off the chain at link 'hand' and mimics chain joint 'j2'"):
-        load(hand_urdf(mimic="j2"), tip_link="hand")
+@pytest.mark.parametrize("method", ["fast", "explicit"])
+def test_a_mimic_joint_on_the_chain_follows_its_joint(method):
+    """j2 = 2 j1 − 0.3: one input; τ and D are the two-joint chain's, driven along the relation and projected."""
+    model = load(two_link(extra_second='<mimic joint="j1" multiplier="2" offset="-0.3"/>'))
+    assert model.joint_names == ["j1"] and model.mimic_joints == ("j2",) and [j.name for j in model.chain_joints] == ["j1", "j2"]
+    assert "mimic j2" in model.describe() and not model.is_chain
+    full = load(two_link())
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, qd, qdd = rng.uniform(-2, 2, (3, 1))
+        total, gravity, D = projected(full, [(0, 1.0, 0.0), (0, 2.0, -0.3)], q, qd, qdd)
+        terms = model.inverse_dynamics(q, qd, qdd, method=method)
+        np.testing.assert_allclose(terms.total, total, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(terms.gravity, gravity, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(model.mass_matrix(q, method=method), D, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ModelError, match="not one serial chain"):
+        model.chain  # noqa: B018 — the property is the test
+
+
+def test_an_off_chain_joint_that_mimics_a_chain_joint_moves_as_a_branch():
+    """f2 follows j2 (multiplier −1.5): it moves with the chain, its finger a branch; the reference is the chain to
+    the finger with f2 as a joint of its own, driven along the relation and projected."""
+    text = hand_urdf(mimic="j2").replace('<mimic joint="j2"/>', '<mimic joint="j2" multiplier="-1.5"/>')
+    model = load(text, tip_link="hand")
+    assert model.joint_names == ["j1", "j2"] and model.locked_joints == ("f1",)
+    (branch,) = model.branches
+    assert branch.joint.name == "f2" and branch.parent == "j2" and branch.joint.mimic.multiplier == -1.5
+    full = load(text.replace('<mimic joint="j2" multiplier="-1.5"/>', ""), tip_link="right")
+    assert full.joint_names == ["j1", "j2", "f2"]
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, qd, qdd = rng.uniform(-1, 1, (3, 2))
+        total, gravity, D = projected(full, [(0, 1.0, 0.0), (1, 1.0, 0.0), (1, -1.5, 0.0)], q, qd, qdd)
+        for method in ("fast", "explicit"):
+            terms = model.inverse_dynamics(q, qd, qdd, method=method)
+            np.testing.assert_allclose(terms.total, total, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(terms.gravity, gravity, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(model.mass_matrix(q, method=method), D, rtol=1e-12, atol=1e-12)
+
+
+def test_a_chain_joint_may_follow_a_joint_off_the_chain_which_becomes_an_input():
+    """The tip is the right finger, whose joint follows the left one: the left finger's joint is the input."""
+    text = hand_urdf(mimic="f1")
+    model = load(text, tip_link="right")
+    assert model.joint_names == ["j1", "j2", "f1"] and model.mimic_joints == ("f2",) and model.locked_joints == ()
+    (branch,) = model.branches
+    assert branch.joint.name == "f1" and branch.parent == "j2" and branch.joint.mimic is None
+    full = load(text.replace('<mimic joint="f1"/>', ""), tip_link="right")
+    locked_left = full.joint_names == ["j1", "j2", "f2"] and full.locked_joints == ("f1",)
+    assert locked_left
+    q, qd, qdd = np.array([0.3, -0.2, 0.01]), np.array([0.5, 1.0, -0.2]), np.array([1.0, -2.0, 3.0])
+    # moving the left finger changes τ of j1 and j2 (it is not locked any more) and its own τ is both fingers'
+    assert model.inverse_dynamics(q, qd, qdd).total.shape == (3,)
+    D = model.mass_matrix(q)
+    np.testing.assert_allclose(D, D.T, atol=1e-15)
+    assert np.all(np.linalg.eigvalsh(D) > 0)
+
+
+def test_mimic_relations_compose_and_follow_held_joints():
+    """A mimic of a mimic follows the last one's joint (relations composed); one of a locked joint sits at its
+    offset, as does one of a fixed joint; one of a joint the file does not have is an input, with a warning."""
+    arm = two_link(extra_second='<mimic joint="m" multiplier="3" offset="0.1"/>')
+    arm = arm.replace("</robot>", link("stub", 0.1, inertia=SIX) + joint("m", "revolute", "l1", "stub",
+                      extra='<mimic joint="j1" multiplier="-0.5" offset="0.2"/>') + "</robot>")
+    model = load(arm, tip_link="l2")
+    (j2,) = [j for j in model.chain_joints if j.name == "j2"]
+    assert j2.mimic.joint == "j1" and j2.mimic.multiplier == pytest.approx(-1.5) and j2.mimic.offset == pytest.approx(0.7)
+    assert [b.joint.name for b in model.branches] == ["m"]
+    held = load(hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', '<mimic joint="f1" offset="0.01"/>'), tip_link="hand")
+    assert held.locked_joints == ("f1", "f2") and not held.branches
+    moved = load(hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', "").replace(
+        'xyz="0.0 -0.02 0.06"', 'xyz="0.0 -0.03 0.06"'), tip_link="hand")  # f2 held at 0.01 along its −y axis
+    for a, b in zip(held.bodies, moved.bodies):
+        assert_same_body(a, b)
+    ghost = two_link(extra_second='<mimic joint="nobody"/>')
+    model = load(ghost)
+    assert model.joint_names == ["j1", "j2"]
+    assert model.warnings == ("joint 'j2' mimics 'nobody', which the file does not define: it is taken as an "
+                              "independent joint",)
+    circle = two_link(extra_first='<mimic joint="j2"/>', extra_second='<mimic joint="j1"/>')
+    with pytest.raises(ModelError, match=r"mimic joints follow each other in a circle: j1 → j2 → j1"):
+        load(circle)
+
+
+def test_urdf_dynamics_is_read_shown_and_used_only_when_asked():
+    text = two_link(extra_first='<dynamics damping="0.5" friction="0.2"/>', extra_second='<dynamics damping="0.1"/>')
+    model = load(text)
+    assert [(j.damping, j.friction) for j in model.joints] == [(0.5, 0.2), (0.1, 0.0)]
+    assert not model.friction.active
+    assert "URDF <dynamics> of 2 joints not used (damping 0.5,0.1; friction 0.2,0)" in model.describe()
+    used = model.with_urdf_friction(smoothing=0.01)
+    assert used.friction.viscous.tolist() == [0.5, 0.1] and used.friction.coulomb.tolist() == [0.2, 0.0]
+    assert "friction (URDF <dynamics>)" in used.describe() and "not used" not in used.describe()
+    q, qd, qdd = np.array([0.1, 0.2]), np.array([0.3, -0.4]), np.zeros(2)
+    np.testing.assert_allclose(used.inverse_dynamics(q, qd, qdd).friction,
+                               [0.5 * 0.3 + 0.2 * np.tanh(30.0), 0.1 * -0.4], rtol=1e-14)
+    with pytest.raises(ModelError, match=r"URDF <dynamics>: friction coefficients must be ≥ 0"):
+        load(two_link(extra_second='<dynamics damping="-1"/>')).with_urdf_friction()
+    # a mimic joint's damping is reflected onto the joint it follows: a² · damping
+    mimic = load(two_link(extra_second='<mimic joint="j1" multiplier="2"/><dynamics damping="0.1" friction="0.3"/>'))
+    assert mimic.urdf_friction[0].tolist() == [pytest.approx(0.4)] and mimic.urdf_friction[1].tolist() == [0.6]
 
 
 def test_unknown_joint_type():
@@ -577,17 +682,27 @@ def test_negative_mass_names_the_link():
         ((1.0, 2.0, 0, 1.0, 0, 1.0), r"link 'l2' <inertial>: inertia not physically valid"),
     ],
 )
-def test_unphysical_inertia_names_the_link(six, message):
+def test_unphysical_inertia_names_the_link_in_a_warning_and_strict_refuses_it(six, message):
     text = two_link().replace(link("l2", 0.5, (0, 0.2, 0), inertia=SIX), link("l2", 0.5, (0, 0.2, 0), inertia=six))
-    with pytest.raises(ModelError, match=message):
-        load(text)
+    model = load(text)
+    (warning,) = model.warnings
+    assert re.search(message, warning) and warning.endswith("loaded as given (strict_inertia refuses it)")
+    with pytest.raises(ModelError, match="<robot_description>: " + message):
+        load(text, strict_inertia=True)
+
+
+def test_round_off_in_an_inertia_is_not_a_violation():
+    """An exporter's ±1e-35 on a 1.3 kg point mass, −2e-22 beside 3e-6: zero within the body's scale."""
+    for six in ((0.0, 2.4e-35, 0.0, 0.0, 0.0, 0.0), (3e-6, 0.0, 0.0, 3e-6, 2e-22, 1e-22)):
+        text = two_link().replace(link("l2", 0.5, (0, 0.2, 0), inertia=SIX), link("l2", 1.3, (0, 0.2, 0), inertia=six))
+        assert load(text, strict_inertia=True).warnings == ()
 
 
 def test_unphysical_link_in_a_folded_subtree_is_caught_before_folding():
     """The hand's own inertia would hide the TCP's negative moment once summed: each link is checked on its own."""
     text = hand_urdf().replace(link("tcp"), link("tcp", 0.01, inertia=(-1e-4, 0, 0, 1e-4, 0, 1e-4)))
-    with pytest.raises(ModelError, match=r"link 'tcp' <inertial>: inertia not physically valid: a principal moment"):
-        load(text, tip_link="hand")
+    (warning,) = load(text, tip_link="hand").warnings
+    assert warning.startswith("link 'tcp' <inertial>: inertia not physically valid: a principal moment is negative")
 
 
 def test_zero_length_axis():
@@ -612,7 +727,7 @@ def test_duplicate_names():
 
 def test_errors_from_a_file_name_the_file(tmp_path):
     path = tmp_path / "bad_arm.urdf"
-    path.write_text(two_link(extra_second='<mimic joint="j1"/>'))
-    with pytest.raises(ModelError, match=r"bad_arm\.urdf: joint 'j2' on the chain base → l2 mimics") as info:
+    path.write_text(two_link(extra_first='<mimic joint="j2"/>', extra_second='<mimic joint="j1"/>'))
+    with pytest.raises(ModelError, match=r"bad_arm\.urdf: mimic joints follow each other in a circle") as info:
         urdf.load_urdf_file(path)
     assert info.value.source == str(path)

@@ -429,7 +429,6 @@ BAD_DH = {
     "unknown name": "gravity: [0, 0, -9.81]\njoints:\n  - {type: revolute, a: L9, link: {mass: 1}}\n",
     "bad yaml": "gravity: [0, 0\n",
     "no joints": "gravity: [0, 0, -9.81]\njoints: []\n",
-    "unphysical inertia": "gravity: [0, 0, -9.81]\njoints:\n  - {type: revolute, link: {mass: 1, inertia: [0, 0, 0, 0, 0, 1]}}\n",
     "bad type": "gravity: [0, 0, -9.81]\njoints:\n  - {type: spherical, link: {mass: 1}}\n",
 }
 

@@ -23,6 +23,9 @@ Structure used for speed (none of it changes the numbers beyond rounding):
   and τ as it goes. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
 - The kernels check the states themselves (shapes agree, values finite; StateError otherwise): they do no bounds
   checks, and the check is far cheaper there than in numpy.
+- A model with mimic joints or moving branches is a tree: `TreeKernel` holds it as paths, each a chain through the
+  same passes, gathered from and projected back onto the independent joints in the same compiled call
+  (docs/model.md#mimic-joints). A plain chain never takes that route.
 
 The functions here take C-contiguous float64 arrays (RobotModel's checks make them so). Importing this module
 compiles nothing: the first call compiles, and `cache=True` keeps the machine code on disk for later processes.
@@ -39,8 +42,8 @@ from numpy.typing import NDArray
 
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.dynamics.kernels import LINK_COLUMNS, LOAD_FRICTION, ROWS, WORK_COLUMNS
-from robot_dynamics.dynamics.tables import chain_tables
+from robot_dynamics.dynamics.kernels import LINK_COLUMNS, ROWS, WORK_COLUMNS, load_size
+from robot_dynamics.dynamics.tables import chain_tables, tree_tables
 from robot_dynamics.errors import ModelError, StateError
 
 Vector = NDArray[np.float64]
@@ -56,8 +59,8 @@ _MAX_CHUNKS = 4 * numba.config.NUMBA_NUM_THREADS
 class Kernel:
     """A chain ready for the compiled kernels: its tables and the scratch they work in (built once, then reused).
 
-    links (n, 27) and loads (22 + 3n,) as kernels.py lays them out; work (n, 32) for a single state or a one-thread
-    batch, chunk_work (chunks, n, 32) for the pieces of a parallel batch. Only the scratch is ever written.
+    links (n, 27) and loads (23 + 7n,) as kernels.py lays them out; work (n, 22) for a single state or a one-thread
+    batch, chunk_work (chunks, n, 22) for the pieces of a parallel batch. Only the scratch is ever written.
     """
 
     links: Matrix
@@ -68,22 +71,59 @@ class Kernel:
 
     def __post_init__(self) -> None:
         n = self.dof
-        expected = ((n, LINK_COLUMNS), (LOAD_FRICTION + 3 * n,), (n, WORK_COLUMNS), (_MAX_CHUNKS, n, WORK_COLUMNS))
+        expected = ((n, LINK_COLUMNS), (load_size(n),), (n, WORK_COLUMNS), (_MAX_CHUNKS, n, WORK_COLUMNS))
         arrays = (self.links, self.loads, self.work, self.chunk_work)
         for name, a, shape in zip(("links", "loads", "work", "chunk_work"), arrays, expected):
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == shape):
                 raise ModelError(f"Kernel.{name} must be a C-contiguous float64 array of shape {shape}")
 
     @classmethod
-    def of(cls, chain: Chain, friction: Matrix | None = None, wrench: Vector | None = None) -> Kernel:
+    def of(
+        cls, chain: Chain, friction: Matrix | None = None, wrench: Vector | None = None, drives: Matrix | None = None
+    ) -> Kernel:
         """The kernel of a chain with its loads (see tables.chain_tables), with fresh scratch."""
-        links, loads = chain_tables(chain, friction, wrench)
+        links, loads = chain_tables(chain, friction, wrench, drives)
         n = chain.dof
         return cls(links, loads, np.zeros((n, WORK_COLUMNS)), np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS)), n)
 
 
+@dataclass(frozen=True, slots=True)
+class TreeKernel:
+    """A tree (mimic joints, moving branches) ready for the compiled kernels: its paths' tables (tables.TreeTables)
+    and the scratch they work in, a copy per chunk of a parallel batch (index 0 for one state or one thread).
+
+    work (chunks, R, 22), states (chunks, 3, R) the full q, q̇, q̈ of the R path rows, partial (chunks, 7, R) their
+    terms before the projection, block (n_max, n_max) a path's mass matrix, jacobian (6, n_0) path 0's.
+    """
+
+    links: Matrix
+    bounds: NDArray[np.int64]
+    path_loads: Vector
+    coordinates: Matrix
+    loads: Vector
+    work: Matrix
+    states: Matrix
+    partial: Matrix
+    block: Matrix
+    jacobian: Matrix
+    dof: int
+
+    @classmethod
+    def of(cls, paths: list[Chain], coordinates: list[Matrix], dof: int, friction: Matrix | None = None,
+           wrench: Vector | None = None, drives: Matrix | None = None) -> TreeKernel:
+        """The kernel of a tree given as paths and their coordinate maps (see tables.tree_tables)."""
+        t = tree_tables(paths, coordinates, dof, friction, wrench, drives)
+        R, widest = t.links.shape[0], max(chain.dof for chain in paths)
+        return cls(t.links, t.bounds, t.path_loads, t.coordinates, t.loads, np.zeros((_MAX_CHUNKS, R, WORK_COLUMNS)),
+                   np.zeros((_MAX_CHUNKS, 3, R)), np.zeros((_MAX_CHUNKS, ROWS, R)), np.zeros((widest, widest)),
+                   np.zeros((6, paths[0].dof)), dof)
+
+    def tables(self) -> tuple[Matrix, NDArray[np.int64], Vector, Matrix, Vector]:
+        return self.links, self.bounds, self.path_loads, self.coordinates, self.loads
+
+
 def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
-    """Rows (D q̈, h, C, τ_f, Jᵀw, τ) in one compiled pass, τ their sum: (6, n) for one state, (6, N, n) for N.
+    """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n).
 
     `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block is made
     zero-filled, so that the kernels need not write the rows of loads the chain does not have.
@@ -138,6 +178,50 @@ def tip_pose(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     return T
 
 
+# ---------------------------------------------------------------------------------------------- trees
+def tree_inverse_dynamics(kernel: TreeKernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
+    """`inverse_dynamics` for a tree: the same rows, of the independent joints, τ = Gᵀ τ_full."""
+    k = kernel
+    if q.ndim == 1:
+        out = np.zeros((ROWS, k.dof)) if out is None else _check_out(out)
+        kernels.tree_inverse_dynamics(*k.tables(), k.work[0], k.states[0], k.partial[0], q, qd, qdd, out)
+        return out
+    if q.ndim != 2:
+        raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
+    out = np.zeros((ROWS, q.shape[0], k.dof)) if out is None else _check_out(out)
+    if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
+        with parallel_chunksize(1):
+            kernels.tree_inverse_dynamics_parallel(*k.tables(), k.work, k.states, k.partial, q, qd, qdd, out,
+                                                   _chunks(q.shape[0]))
+    else:
+        kernels.tree_inverse_dynamics(*k.tables(), k.work[0], k.states[0], k.partial[0], q, qd, qdd, out)
+    return out
+
+
+def tree_mass_matrix(kernel: TreeKernel, q: Vector, out: Matrix | None = None) -> Matrix:
+    """D(q) = Σ_paths G_pᵀ D_p G_p of the independent joints: (n, n), or (N, n, n) for a batch."""
+    k = kernel
+    D = np.empty(_shape(q, (k.dof, k.dof))) if out is None else _check_out(out)
+    kernels.tree_mass_matrix(k.links, k.bounds, k.coordinates, k.loads, k.work[0], k.states[0], k.block, q, D)
+    return D
+
+
+def tree_tip_jacobian(kernel: TreeKernel, q: Vector, out: Matrix | None = None) -> Matrix:
+    """The tip's geometric Jacobian with respect to the independent joints: (6, n) or (N, 6, n)."""
+    k = kernel
+    J = np.empty(_shape(q, (6, k.dof))) if out is None else _check_out(out)
+    kernels.tree_tip_jacobian(*k.tables(), k.work[0], k.states[0], k.jacobian, q, J)
+    return J
+
+
+def tree_tip_pose(kernel: TreeKernel, q: Vector, out: Matrix | None = None) -> Matrix:
+    """The tip frame's pose in the base frame: (4, 4) or (N, 4, 4)."""
+    k = kernel
+    T = np.empty(_shape(q, (4, 4))) if out is None else _check_out(out)
+    kernels.tree_tip_pose(*k.tables(), k.work[0], k.states[0], q, T)
+    return T
+
+
 def _shape(q: Vector, each: tuple[int, int]) -> tuple[int, ...]:
     """The output's shape: `each` for one configuration (n,), (N, *each) for a batch (N, n)."""
     if q.ndim == 1:
@@ -161,4 +245,15 @@ def _chunks(samples: int) -> int:
     return min(samples, 4 * get_num_threads())
 
 
-__all__ = ["Kernel", "inverse_dynamics", "mass_matrix", "tip_jacobian", "tip_pose"]
+__all__ = [
+    "Kernel",
+    "TreeKernel",
+    "inverse_dynamics",
+    "mass_matrix",
+    "tip_jacobian",
+    "tip_pose",
+    "tree_inverse_dynamics",
+    "tree_mass_matrix",
+    "tree_tip_jacobian",
+    "tree_tip_pose",
+]

@@ -29,12 +29,17 @@ GRAVITY_MASS = 26  # m_k from `mass`
 LINK_COLUMNS = 27
 
 # The loads vector, one array for everything that is not per joint geometry (each array a call unboxes costs time):
-# [gravity ḡ | the tip frame in M_n (3x4, row-major) | wrench f, m, in_tip | per joint: viscous, coulomb, smoothing],
-# in_tip = 1.0 when (f, m) are given in the tip frame, 0.0 in the base frame.
+# [gravity ḡ | the tip frame in M_n (3x4, row-major) | wrench f, m, in_tip | driven | per joint: viscous, coulomb,
+#  smoothing | per joint: armature, viscous, coulomb for q̇ ≥ 0, coulomb for q̇ < 0 (the drives, joint side)],
+# in_tip = 1.0 when (f, m) are given in the tip frame, 0.0 in the base frame; driven = 1.0 when any joint has a
+# drive (one test per sample instead of one per joint for the chains that have none).
 LOAD_GRAVITY = 0
 LOAD_TIP = 3
 LOAD_WRENCH = 15
-LOAD_FRICTION = 22
+LOAD_DRIVEN = 22
+LOAD_FRICTION = 23
+FRICTION_COLUMNS = 3
+DRIVE_COLUMNS = 4
 
 # What the forward pass works out besides Δ_k (a constant at each call site, so the compiler drops the rest):
 GEOMETRY = 0  # Δ_k alone (the tip's pose and Jacobian)
@@ -53,9 +58,14 @@ WORK_FIRST = 18  # 3: m_k T_k r̄_k and
 WORK_GRAVITY_MASS = 21  # m_k, for C (TERMS)
 WORK_COLUMNS = 22
 
-# Rows of the inverse-dynamics output block: D q̈, h, C, τ_f, Jᵀw and their sum τ.
-ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_FRICTION, ROW_EXTERNAL, ROW_TOTAL = range(6)
-ROWS = 6
+# Rows of the inverse-dynamics output block: D q̈, h, C, τ_f, Jᵀw, τ_drive and their sum τ.
+ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_FRICTION, ROW_EXTERNAL, ROW_DRIVE, ROW_TOTAL = range(7)
+ROWS = 7
+
+
+def load_size(n: int) -> int:
+    """The length of the loads vector of an n-joint chain."""
+    return LOAD_FRICTION + (FRICTION_COLUMNS + DRIVE_COLUMNS) * n
 
 _IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # M_0 = T_0 = 1 as a 3x4 block
 
@@ -302,7 +312,7 @@ def _all_finite(x):
 
 @njit(cache=True)
 def _check_states(n, q, qd, qdd, out):
-    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (6, …, n)."""
+    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (ROWS, …, n)."""
     if q.shape != qd.shape or q.shape != qdd.shape or q.shape[-1] != n:
         raise StateError("q, qd and qdd must share a shape (n,) or (N, n), n the chain's number of joints")
     if out.shape[0] != ROWS or out.shape[1:] != q.shape:
@@ -326,10 +336,10 @@ def _check_configurations(n, q, out_fits):
 @njit(cache=True, inline="always")
 def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
     """out[:, s] ← D q̈ = ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, h = ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, C = −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j,
-    τ_f, Jᵀw and τ = D q̈ + h + C + τ_f + Jᵀw (added in that order, as Terms adds them).
+    τ_f, Jᵀw, τ_drive and τ = D q̈ + h + C + τ_f + Jᵀw + τ_drive (added in that order, as Terms adds them).
 
-    `zeroed`: `out` came zero-filled, so the rows of a load the chain does not have (no friction, no wrench) are
-    left as they are: a large batch's untouched pages then cost nothing."""
+    `zeroed`: `out` came zero-filled, so the rows of a load the chain does not have (no friction, no wrench, no
+    drives) are left as they are: a large batch's untouched pages then cost nothing."""
     M = _forward_pass(links, q, qd, qdd, s, work, TERMS)
     g = (loads[LOAD_GRAVITY], loads[LOAD_GRAVITY + 1], loads[LOAD_GRAVITY + 2])
     with_wrench, f, m = _wrench_on_base(M, loads)
@@ -337,8 +347,10 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
     zero = (0.0, 0.0, 0.0)
     na, fa, nc, fc, y = zero, zero, zero, zero, zero
     mass = 0.0
-    write_friction = not zeroed or _has_friction(loads, links.shape[0])
-    for k in range(links.shape[0] - 1, -1, -1):  # the backward running sums over j ≥ i
+    n = links.shape[0]
+    write_friction = not zeroed or _has_friction(loads, n)
+    driven = loads[LOAD_DRIVEN] != 0.0
+    for k in range(n - 1, -1, -1):  # the backward running sums over j ≥ i
         omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
         na, fa = _add(na, _load(work, k, WORK_INERTIA)), _add(fa, _load(work, k, WORK_INERTIA + 3))
         nc, fc = _add(nc, _load(work, k, WORK_CORIOLIS)), _add(fc, _load(work, k, WORK_CORIOLIS + 3))
@@ -357,14 +369,21 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
             _put(out, ROW_FRICTION, s, k, friction)
         if with_wrench or not zeroed:
             _put(out, ROW_EXTERNAL, s, k, external)
-        _put(out, ROW_TOTAL, s, k, inertia + coriolis + gravity + friction + external)
+        total = inertia + coriolis + gravity + friction + external
+        if driven:  # without drives τ is the sum above exactly, not that sum + 0.0 (which turns −0.0 into 0.0)
+            drive = _drive(loads, n, k, _at(qd, s, k), _at(qdd, s, k))
+            _put(out, ROW_DRIVE, s, k, drive)
+            total = total + drive
+        elif not zeroed:
+            _put(out, ROW_DRIVE, s, k, 0.0)
+        _put(out, ROW_TOTAL, s, k, total)
 
 
 @njit(cache=True, inline="always")
 def _has_friction(loads, n):
     """Whether any joint has a friction coefficient (otherwise τ_f is exactly 0 everywhere)."""
     for k in range(n):
-        at = LOAD_FRICTION + 3 * k
+        at = LOAD_FRICTION + FRICTION_COLUMNS * k
         if loads[at] != 0.0 or loads[at + 1] != 0.0:
             return True
     return False
@@ -373,11 +392,23 @@ def _has_friction(loads, n):
 @njit(cache=True, inline="always")
 def _friction(loads, k, qd_k):
     """τ_f of joint k = viscous q̇ + coulomb tanh(q̇ / smoothing); exactly 0 for a joint without friction."""
-    at = LOAD_FRICTION + 3 * k
+    at = LOAD_FRICTION + FRICTION_COLUMNS * k
     viscous, coulomb = loads[at], loads[at + 1]
     if viscous != 0.0 or coulomb != 0.0:
         return viscous * qd_k + coulomb * np.tanh(qd_k / loads[at + 2])
     return 0.0
+
+
+@njit(cache=True, inline="always")
+def _drive(loads, n, k, qd_k, qdd_k):
+    """τ_drive of joint k = armature q̈ + viscous q̇ + coulomb(direction of q̇) tanh(q̇ / smoothing), joint side,
+    the smoothing being the friction's."""
+    at = LOAD_FRICTION + FRICTION_COLUMNS * n + DRIVE_COLUMNS * k
+    tau = loads[at] * qdd_k + loads[at + 1] * qd_k
+    coulomb = loads[at + 2] if qd_k >= 0.0 else loads[at + 3]
+    if coulomb != 0.0:
+        tau += coulomb * np.tanh(qd_k / loads[LOAD_FRICTION + FRICTION_COLUMNS * k + 2])
+    return tau
 
 
 @njit(cache=True, inline="always")
@@ -411,7 +442,7 @@ def _samples_into(links, loads, q, qd, qdd, out, work, start, stop, zeroed):
 
 @njit(cache=True)
 def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
-    """out (6, n) ← the terms of one state (n,), or out (6, N, n) ← those of N states (N, n), one thread."""
+    """out (7, n) ← the terms of one state (n,), or out (7, N, n) ← those of N states (N, n), one thread."""
     _check_states(links.shape[0], q, qd, qdd, out)
     for s in range(1 if q.ndim == 1 else q.shape[0]):
         _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
@@ -419,7 +450,7 @@ def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
 
 @njit(cache=True, parallel=True)
 def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks, zeroed):
-    """out (6, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
+    """out (7, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
     _check_states(links.shape[0], q, qd, qdd, out)
     N = q.shape[0]
     for c in prange(chunks):
@@ -518,3 +549,174 @@ def tip_pose(links, loads, work, q, T):
         _check_configurations(n, q, T.shape == (q.shape[0], 4, 4))
         for s in range(q.shape[0]):
             _tip_pose_into(links, loads, q[s], T[s], work)
+
+
+# ====================================================================== trees: mimic joints and moving branches
+# A model with mimic joints or moving branches is a tree, taken as paths (docs/model.md#mimic-joints): each path is a
+# chain from the base to a leaf with its own rows of `links` and its own loads, run through the chain passes above.
+# Path row r is driven by independent joint d = coords[r, 0] as q_r = coords[r, 1] q_d + coords[r, 2] (q̇, q̈ by the
+# multiplier alone), and its torques go back through the same multiplier: τ = Gᵀ τ_full, D = Gᵀ D_full G. A body
+# belongs to one path only (its rows in the others are massless), so summing over the paths counts it once.
+# `bounds` (2, P + 1): each path's first row in `links` and first entry in `path_loads`; path 0 is the chain to the
+# tip and carries the tip and the wrench; the friction and the drives are the independent joints' own (`loads`).
+
+
+@njit(cache=True, inline="always")
+def _tree_dof(loads):
+    """The number of independent joints: the joint loads vector holds their friction and drives."""
+    return (loads.shape[0] - LOAD_FRICTION) // (FRICTION_COLUMNS + DRIVE_COLUMNS)
+
+
+@njit(cache=True)  # not inlined: numba prunes the other ndim branch only in a function of its own, as in _put
+def _add_at(out, row, s, k, value):
+    """out[row, k] += value for one state's block, out[row, s, k] += value for a batch's."""
+    if out.ndim == 2:
+        out[row, k] += value
+    else:
+        out[row, s, k] += value
+
+
+@njit(cache=True)
+def _value(out, row, s, k):
+    """out[row, k] for one state's block, out[row, s, k] for a batch's."""
+    if out.ndim == 2:
+        return out[row, k]
+    return out[row, s, k]
+
+
+@njit(cache=True, inline="always")
+def _gather(coords, x, s, states, row, stop, offset):
+    """states[row, r] ← multiplier · x_d (+ offset) for the path rows r < stop: the full state from the independent."""
+    for r in range(stop):
+        value = coords[r, 1] * _at(x, s, int(coords[r, 0]))
+        states[row, r] = value + coords[r, 2] if offset else value
+
+
+@njit(cache=True, inline="always")
+def _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, out, work, states, partial):
+    """out[:, s] ← every term of the independent joints: each path's terms (D q̈, h, C, Jᵀw) projected by Gᵀ, then
+    τ_f and τ_drive of the independent joints, and τ (added in the order Terms adds them)."""
+    R, n = links.shape[0], q.shape[-1]
+    _gather(coords, q, s, states, 0, R, True)
+    _gather(coords, qd, s, states, 1, R, False)
+    _gather(coords, qdd, s, states, 2, R, False)
+    for p in range(bounds.shape[1] - 1):
+        a, b = bounds[0, p], bounds[0, p + 1]
+        _sample_into(links[a:b], path_loads[bounds[1, p] : bounds[1, p + 1]], states[0, a:b], states[1, a:b],
+                     states[2, a:b], 0, partial[:, a:b], work[a:b], False)
+    for k in range(n):
+        for row in range(ROWS):
+            _put(out, row, s, k, 0.0)
+    for r in range(R):
+        d, multiplier = int(coords[r, 0]), coords[r, 1]
+        for row in (ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_EXTERNAL):
+            _add_at(out, row, s, d, multiplier * partial[row, r])
+    driven = loads[LOAD_DRIVEN] != 0.0
+    for k in range(n):
+        qd_k = _at(qd, s, k)
+        friction = _friction(loads, k, qd_k)
+        _put(out, ROW_FRICTION, s, k, friction)
+        total = (_value(out, ROW_INERTIA, s, k) + _value(out, ROW_CORIOLIS, s, k) + _value(out, ROW_GRAVITY, s, k)
+                 + friction + _value(out, ROW_EXTERNAL, s, k))
+        if driven:
+            drive = _drive(loads, n, k, qd_k, _at(qdd, s, k))
+            _put(out, ROW_DRIVE, s, k, drive)
+            total = total + drive
+        _put(out, ROW_TOTAL, s, k, total)
+
+
+@njit(cache=True)
+def _tree_samples_into(links, bounds, path_loads, coords, loads, q, qd, qdd, out, work, states, partial, start, stop):
+    """Samples start..stop−1 of a batch; a call, not inlined, so that parfors never analyses the pass."""
+    for s in range(start, stop):
+        _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, out, work, states, partial)
+
+
+@njit(cache=True)
+def tree_inverse_dynamics(links, bounds, path_loads, coords, loads, work, states, partial, q, qd, qdd, out):
+    """out (7, n) ← the terms of one state (n,), or out (7, N, n) ← those of N states (N, n), one thread."""
+    _check_states(_tree_dof(loads), q, qd, qdd, out)
+    for s in range(1 if q.ndim == 1 else q.shape[0]):
+        _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, out, work, states, partial)
+
+
+@njit(cache=True, parallel=True)
+def tree_inverse_dynamics_parallel(links, bounds, path_loads, coords, loads, chunk_work, chunk_states, chunk_partial,
+                                   q, qd, qdd, out, chunks):
+    """out (7, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
+    _check_states(_tree_dof(loads), q, qd, qdd, out)
+    N = q.shape[0]
+    for c in prange(chunks):
+        start, stop = c * N // chunks, (c + 1) * N // chunks
+        _tree_samples_into(links, bounds, path_loads, coords, loads, q, qd, qdd, out, chunk_work[c],
+                           chunk_states[c], chunk_partial[c], start, stop)
+
+
+@njit(cache=True)
+def _tree_mass_matrix_into(links, bounds, coords, q, D, work, states, block):
+    """D = Σ_paths G_pᵀ D_p G_p: each path's mass matrix, its rows and columns sent to their independent joints."""
+    _gather(coords, q, 0, states, 0, links.shape[0], True)
+    D[:, :] = 0.0
+    for p in range(bounds.shape[1] - 1):
+        a, b = bounds[0, p], bounds[0, p + 1]
+        m = b - a
+        _mass_matrix_into(links[a:b], states[0, a:b], block[:m, :m], work[a:b])
+        for i in range(m):
+            di, mi = int(coords[a + i, 0]), coords[a + i, 1]
+            for c in range(m):
+                D[di, int(coords[a + c, 0])] += mi * coords[a + c, 1] * block[i, c]
+
+
+@njit(cache=True)
+def tree_mass_matrix(links, bounds, coords, loads, work, states, block, q, D):
+    """D (n, n) ← D(q) at q (n,), or D (N, n, n) ← D at the rows of q (N, n)."""
+    n = _tree_dof(loads)
+    if q.ndim == 1:
+        _check_configurations(n, q, D.shape == (n, n))
+        _tree_mass_matrix_into(links, bounds, coords, q, D, work, states, block)
+    else:
+        _check_configurations(n, q, D.shape == (q.shape[0], n, n))
+        for s in range(q.shape[0]):
+            _tree_mass_matrix_into(links, bounds, coords, q[s], D[s], work, states, block)
+
+
+@njit(cache=True)
+def _tree_tip_jacobian_into(links, bounds, path_loads, coords, q, J, work, states, jacobian):
+    """J = J_0 G_0: the Jacobian of path 0 (the chain to the tip), its columns sent to their independent joints."""
+    b, lb = bounds[0, 1], bounds[1, 1]
+    _gather(coords, q, 0, states, 0, b, True)
+    _tip_jacobian_into(links[:b], path_loads[:lb], states[0, :b], jacobian, work[:b])
+    J[:, :] = 0.0
+    for r in range(b):
+        d, multiplier = int(coords[r, 0]), coords[r, 1]
+        for i in range(6):
+            J[i, d] += multiplier * jacobian[i, r]
+
+
+@njit(cache=True)
+def tree_tip_jacobian(links, bounds, path_loads, coords, loads, work, states, jacobian, q, J):
+    """J (6, n) ← the tip Jacobian at q (n,), or J (N, 6, n) ← those at the rows of q (N, n)."""
+    n = _tree_dof(loads)
+    if q.ndim == 1:
+        _check_configurations(n, q, J.shape == (6, n))
+        _tree_tip_jacobian_into(links, bounds, path_loads, coords, q, J, work, states, jacobian)
+    else:
+        _check_configurations(n, q, J.shape == (q.shape[0], 6, n))
+        for s in range(q.shape[0]):
+            _tree_tip_jacobian_into(links, bounds, path_loads, coords, q[s], J[s], work, states, jacobian)
+
+
+@njit(cache=True)
+def tree_tip_pose(links, bounds, path_loads, coords, loads, work, states, q, T):
+    """T (4, 4) ← the tip pose at q (n,), or T (N, 4, 4) ← those at the rows of q (N, n): path 0's."""
+    n = _tree_dof(loads)
+    b, lb = bounds[0, 1], bounds[1, 1]
+    if q.ndim == 1:
+        _check_configurations(n, q, T.shape == (4, 4))
+        _gather(coords, q, 0, states, 0, b, True)
+        _tip_pose_into(links[:b], path_loads[:lb], states[0, :b], T, work[:b])
+    else:
+        _check_configurations(n, q, T.shape == (q.shape[0], 4, 4))
+        for s in range(q.shape[0]):
+            _gather(coords, q, s, states, 0, b, True)
+            _tip_pose_into(links[:b], path_loads[:lb], states[0, :b], T[s], work[:b])

@@ -3,7 +3,9 @@
 - `links` (n, 27): each joint's axis turned onto z of its frame (before_k ← before_k R_a, after_k ← R_aᵀ after_k),
   so that exp(Q_k q_k) is a plane rotation or a z shift; after_k and before_{k+1} merged into one fixed transform
   per joint; link k's pseudo-inertia stored in the joint frame M_k (after_k J_k after_kᵀ), so T_k is never formed.
-- `loads` (22 + 3n,): gravity, the tip frame in M_n, the external wrench and the friction coefficients.
+- `loads` (23 + 7n,): gravity, the tip frame in M_n, the external wrench, the friction coefficients and the drives.
+- a tree (mimic joints, moving branches): every path's `links` one after the other, each path's loads, and the
+  coordinate map of every path row (`tree_tables`).
 
 The column layouts are kernels.py's constants (defined there, next to the code that reads them).
 """
@@ -17,18 +19,22 @@ from numpy.typing import NDArray
 
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics.kernels import (
+    DRIVE_COLUMNS,
     FIRST,
     FRAME,
+    FRICTION_COLUMNS,
     GRAVITY_FIRST,
     GRAVITY_MASS,
     KIND,
     LINK_COLUMNS,
+    LOAD_DRIVEN,
     LOAD_FRICTION,
     LOAD_GRAVITY,
     LOAD_TIP,
     LOAD_WRENCH,
     MASS,
     SIGMA,
+    load_size,
 )
 from robot_dynamics.errors import ModelError
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE
@@ -40,33 +46,85 @@ _AXIS_TOLERANCE = 1e-9
 
 
 class Tables(NamedTuple):
-    """A chain's kernel arrays: `links` (n, 27) and `loads` (22 + 3n,), laid out as kernels.py's constants say."""
+    """A chain's kernel arrays: `links` (n, 27) and `loads` (23 + 7n,), laid out as kernels.py's constants say."""
 
     links: Matrix
     loads: Vector
 
 
-def chain_tables(chain: Chain, friction: Matrix | None = None, wrench: Vector | None = None) -> Tables:
+class TreeTables(NamedTuple):
+    """A tree's kernel arrays (kernels.py, "trees"): every path's chain table and loads, one after the other, the
+    path bounds (2, P + 1), the coordinate map (R, 3) of the path rows, and the independent joints' loads."""
+
+    links: Matrix
+    bounds: NDArray[np.int64]
+    path_loads: Vector
+    coordinates: Matrix
+    loads: Vector
+
+
+def chain_tables(
+    chain: Chain, friction: Matrix | None = None, wrench: Vector | None = None, drives: Matrix | None = None
+) -> Tables:
     """The kernel arrays of a chain with its loads.
 
     friction: (n, 3) rows (viscous, coulomb, smoothing), τ_f = viscous q̇ + coulomb tanh(q̇ / smoothing), default none;
     wrench: (7,) = (f, m, 1.0 if given in the tip frame else 0.0), the wrench the robot exerts at the tip origin,
-    default none.
+    default none; drives: (n, 4) rows (armature, viscous, coulomb for q̇ ≥ 0, for q̇ < 0), joint side, default none.
     """
     n = chain.dof
-    friction = np.zeros((n, 3)) if friction is None else np.asarray(friction, dtype=np.float64)
-    wrench = np.zeros(7) if wrench is None else np.asarray(wrench, dtype=np.float64)
-    if friction.shape != (n, 3) or wrench.shape != (7,):
-        raise ModelError(
-            f"kernel tables: friction must be ({n}, 3) and the wrench (7,), got {friction.shape} and {wrench.shape}"
-        )
     links, tip = _links(chain)
-    loads = np.zeros(LOAD_FRICTION + 3 * n)
-    loads[LOAD_GRAVITY : LOAD_GRAVITY + 3] = chain.gravity
+    return Tables(links, _loads(n, chain.gravity, tip, friction, wrench, drives))
+
+
+def tree_tables(
+    paths: list[Chain],
+    coordinates: list[Matrix],
+    dof: int,
+    friction: Matrix | None = None,
+    wrench: Vector | None = None,
+    drives: Matrix | None = None,
+) -> TreeTables:
+    """The kernel arrays of a tree given as paths: path 0 (the chain to the tip) carries the tip and the wrench;
+    coordinates[p] (n_p, 3) holds each path row's (independent joint, multiplier, offset); friction (dof, 3) and
+    drives (dof, 4) are the independent joints' own."""
+    if len(paths) != len(coordinates) or not paths:
+        raise ModelError(f"kernel tables: {len(paths)} paths but {len(coordinates)} coordinate maps")
+    tables = []
+    for p, chain in enumerate(paths):
+        if coordinates[p].shape != (chain.dof, 3):
+            raise ModelError(f"kernel tables: path {p} has {chain.dof} joints but a coordinate map {coordinates[p].shape}")
+        tables.append(chain_tables(chain, wrench=wrench if p == 0 else None))
+    rows = np.cumsum([0] + [t.links.shape[0] for t in tables])
+    entries = np.cumsum([0] + [t.loads.shape[0] for t in tables])
+    coords = np.concatenate(coordinates)
+    if np.any(coords[:, 0] < 0) or np.any(coords[:, 0] >= dof) or np.any(coords[:, 0] != np.round(coords[:, 0])):
+        raise ModelError(f"kernel tables: the coordinate map names joints outside 0 … {dof - 1}")
+    joint_loads = _loads(dof, np.zeros(3), np.eye(4)[:3], friction, None, drives)
+    return TreeTables(np.concatenate([t.links for t in tables]), np.array([rows, entries], dtype=np.int64),
+                      np.concatenate([t.loads for t in tables]), np.ascontiguousarray(coords, dtype=np.float64),
+                      joint_loads)
+
+
+def _loads(n: int, gravity: Vector, tip: Matrix, friction: Matrix | None, wrench: Vector | None,
+           drives: Matrix | None) -> Vector:
+    """The loads vector (see kernels.py): gravity, the tip block, the wrench, friction and drives, checked."""
+    friction = np.zeros((n, FRICTION_COLUMNS)) if friction is None else np.asarray(friction, dtype=np.float64)
+    wrench = np.zeros(7) if wrench is None else np.asarray(wrench, dtype=np.float64)
+    drives = np.zeros((n, DRIVE_COLUMNS)) if drives is None else np.asarray(drives, dtype=np.float64)
+    if friction.shape != (n, FRICTION_COLUMNS) or wrench.shape != (7,) or drives.shape != (n, DRIVE_COLUMNS):
+        raise ModelError(
+            f"kernel tables: friction must be ({n}, 3), the wrench (7,) and the drives ({n}, 4), got "
+            f"{friction.shape}, {wrench.shape} and {drives.shape}"
+        )
+    loads = np.zeros(load_size(n))
+    loads[LOAD_GRAVITY : LOAD_GRAVITY + 3] = gravity
     loads[LOAD_TIP:LOAD_WRENCH] = tip.ravel()
-    loads[LOAD_WRENCH:LOAD_FRICTION] = wrench
-    loads[LOAD_FRICTION:] = friction.ravel()
-    return Tables(links, loads)
+    loads[LOAD_WRENCH:LOAD_DRIVEN] = wrench
+    loads[LOAD_DRIVEN] = 1.0 if np.any(drives) else 0.0
+    loads[LOAD_FRICTION : LOAD_FRICTION + FRICTION_COLUMNS * n] = friction.ravel()
+    loads[LOAD_FRICTION + FRICTION_COLUMNS * n :] = drives.ravel()
+    return loads
 
 
 def _links(chain: Chain) -> tuple[Matrix, Matrix]:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from numpy.typing import ArrayLike
 
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, ModelWarning
 from robot_dynamics.model import RobotModel
 
 _CONFIG = Path(__file__).resolve().parent.parent / "config"  # package data; the top-level config/ links here
@@ -23,17 +24,22 @@ def load_model(
     base_link: str | None = None,
     tip_link: str | None = None,
     gravity: ArrayLike | None = None,
+    strict_inertia: bool = False,
+    drives: str | Path | None = None,
 ) -> RobotModel:
     """Load a model from a URDF file path, a URDF XML string, or a DH file (.yaml/.yml).
 
     `base_link`/`tip_link` choose a URDF chain (defaults: the root, and the single leaf if there is one);
-    `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)).
+    `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)). A physically invalid inertia
+    loads with a ModelWarning naming the link, or is refused with `strict_inertia`. `drives`: a drive file
+    (sources/drives.py) whose joints' drives replace the model file's.
     """
     text = str(source)
     if text.lstrip("\ufeff \t\r\n").startswith("<"):
         from robot_dynamics.sources import urdf
 
-        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>")
+        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>",
+                                      strict_inertia=strict_inertia)
     else:
         path = Path(text)
         if not path.is_file():
@@ -43,11 +49,17 @@ def load_model(
                 raise ModelError("base_link/tip_link apply to URDF models only; a DH file is one chain", source=str(path))
             from robot_dynamics.sources import dh
 
-            model = dh.load_dh(path)
+            model = dh.load_dh(path, strict_inertia=strict_inertia)
         else:
             from robot_dynamics.sources import urdf
 
-            model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link)
+            model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link, strict_inertia=strict_inertia)
+    for text in model.warnings:
+        warnings.warn(text, ModelWarning, stacklevel=2)
     if gravity is not None:
         model = model.with_gravity(gravity)
+    if drives is not None:
+        from robot_dynamics.sources.drives import read_drive_file
+
+        model = read_drive_file(drives, model)
     return model

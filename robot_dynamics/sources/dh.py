@@ -15,6 +15,8 @@ The format (documented with an example in config/two_link_arm.yaml and the READM
         d: 0                        # metres (the offset, for a prismatic joint)
         theta: 0                    # radians (the offset, for a revolute joint)
         effort_limit: 50            # optional, N·m or N
+        drive: {gear_ratio: 62.6, rotor_inertia: 2.0e-4, viscous: 1.48e-3, coulomb: [0.395, 0.435]}
+                                    # optional: the joint's motor and gearbox (sources/drives.py has the fields)
         link:                       # the link this joint moves, in its DH frame
           mass: m1
           com: [-L1/2, 0, 0]
@@ -41,12 +43,13 @@ import yaml
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Joint, RigidBody, RobotModel, inertia_tensor
+from robot_dynamics.sources.drives import parse_drive, with_joint_drives
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rot_x, rot_z, trans
 
 Expr = Any  # a number, or a string expression of the parameters, as written in the file
 PRIMITIVES = ("cylinder", "rod", "box", "sphere", "point")
 _TOP_KEYS = {"name", "convention", "parameters", "gravity", "joints"}
-_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link"}
+_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link", "drive"}
 _LINK_KEYS = {"name", "mass", "com", "inertia", *PRIMITIVES}
 
 
@@ -74,6 +77,7 @@ class DHJoint:
     theta: Expr
     effort_limit: Expr | None
     link: DHLink
+    drive: Mapping[str, Any] | None = None  # the joint's drive as written (sources/drives.py)
 
 
 @dataclass(frozen=True)
@@ -249,6 +253,7 @@ def _parse_joint(data: Any, index: int, source: str) -> DHJoint:
         theta=j.get("theta", 0.0),
         effort_limit=j.get("effort_limit"),
         link=link,
+        drive=j.get("drive"),
     )
 
 
@@ -327,11 +332,12 @@ def joint_frames(
     return fixed @ rot_z(theta, xp=xp) @ trans(z=d, xp=xp), xp.eye(4)
 
 
-def build_model(description: DHDescription) -> RobotModel:
-    """Evaluate a DHDescription with floats into a RobotModel."""
+def build_model(description: DHDescription, *, strict_inertia: bool = False) -> RobotModel:
+    """Evaluate a DHDescription with floats into a RobotModel (with its drives, if the file gives any)."""
     src = description.source
     names = evaluate_parameters(description)
     joints, bodies = [], []
+    drives: dict[str, dict[str, float]] = {}
     for index, row in enumerate(description.joints):
         where = f"{src}: joints[{index}] ({row.name})"
         a, alpha, d, theta = (evaluate(getattr(row, k), names, f"{where}.{k}") for k in ("a", "alpha", "d", "theta"))
@@ -344,17 +350,21 @@ def build_model(description: DHDescription) -> RobotModel:
         com = [evaluate(c, names, f"{where}.link.com") for c in row.link.com]
         inertia = inertia_tensor(link_inertia(row.link, mass, names, f"{where}.link"), f"{where}.link.inertia")
         bodies.append(RigidBody.of(mass, com, inertia))
+        if row.drive is not None:
+            drives[row.name] = parse_drive(row.drive, f"{where}.drive", lambda v, at: float(evaluate(v, names, at)))
     gravity = [evaluate(g, names, f"{src}: gravity") for g in description.gravity]
-    return RobotModel(
+    model = RobotModel(
         joints,
         bodies,
         gravity=gravity,
         base_link="base",
         tip_link=description.joints[-1].link.name,
         source=src,
+        strict_inertia=strict_inertia,
     )
+    return with_joint_drives(model, drives, src) if drives else model
 
 
-def load_dh(path: str | Path) -> RobotModel:
-    """Read and evaluate a DH file."""
-    return build_model(read_dh(path))
+def load_dh(path: str | Path, *, strict_inertia: bool = False) -> RobotModel:
+    """Read and evaluate a DH file (its warnings: `model.warnings`, issued by load_model)."""
+    return build_model(read_dh(path), strict_inertia=strict_inertia)
