@@ -5,9 +5,15 @@
 #
 # Geometry, masses, centres of mass (frame j, metres) and inertias about the centre of mass (frame-j axes, kg·m²,
 # diagonal) are the toolbox's, with d1 = 0 as in the MATLAB model (the Python one adds a 0.672 m base height).
-# Not included: the motor armature inertias, gear ratios and friction of that model (rigid links only).
 #
-# Two of the published bodies are not physically valid, and this project's model rejects them (RigidBody.validate):
+# Each joint's `drive` is the same model's motor and gearbox (roboticstoolbox-python 1.5.0, models/DH/Puma560.py,
+# from the same paper): the rotor inertia Jm (kg·m²), the gear ratio G (negative for joints 1 and 3: the motor
+# turns the other way), the viscous friction B (N·m·s/rad) and the Coulomb friction Tc (N·m) for motion in + and
+# in −, all measured at the motor. The toolbox writes Tc as [Tc+, Tc−] with Tc− negative; here both are magnitudes.
+# Reflected to the joint as the toolbox's rne does: G² Jm q̈ + G² B q̇ + |G| Tc(sign q̇) — the `drive` term, beside
+# the rigid-body D(q) q̈ + h + C (the closed forms of `robot-dynamics derive` cover the rigid-body part only).
+#
+# Two of the published bodies are not physically valid (this project's model would load them with a warning):
 #   - link 1: I = diag(0, 0.35, 0): the principal moments break the triangle inequality (0 + 0 < 0.35);
 #   - link 3: I = diag(0.066, 0.086, 0.0125): 0.066 + 0.0125 < 0.086, the triangle inequality fails again.
 # Both are repaired without changing a single torque: the changes lie in directions the dynamics cannot see.
@@ -37,6 +43,7 @@ gravity: [0, 0, -g]
 joints:
   - name: joint1
     type: revolute
+    drive: {gear_ratio: -62.6111, rotor_inertia: 200e-6, viscous: 1.48e-3, coulomb: [0.395, 0.435]}
     a: 0
     alpha: pi/2
     d: 0
@@ -47,6 +54,7 @@ joints:
       inertia: ["(0.35 - dI3)/2", 0, 0, "0.35 - dI3", 0, "(0.35 - dI3)/2"]
   - name: joint2
     type: revolute
+    drive: {gear_ratio: 107.815, rotor_inertia: 200e-6, viscous: 0.817e-3, coulomb: [0.126, 0.071]}
     a: a2
     alpha: 0
     d: 0
@@ -57,6 +65,7 @@ joints:
       inertia: [0.13, 0, 0, 0.524, 0, 0.539]
   - name: joint3
     type: revolute
+    drive: {gear_ratio: -53.7063, rotor_inertia: 200e-6, viscous: 1.38e-3, coulomb: [0.132, 0.105]}
     a: a3
     alpha: -pi/2
     d: d3
@@ -67,6 +76,7 @@ joints:
       inertia: ["0.066 + dI3", 0, 0, 0.086, 0, "0.0125 + dI3"]
   - name: joint4
     type: revolute
+    drive: {gear_ratio: 76.0364, rotor_inertia: 33e-6, viscous: 71.2e-6, coulomb: [11.2e-3, 16.9e-3]}
     a: 0
     alpha: pi/2
     d: d4
@@ -77,6 +87,7 @@ joints:
       inertia: [1.8e-3, 0, 0, 1.3e-3, 0, 1.8e-3]
   - name: joint5
     type: revolute
+    drive: {gear_ratio: 71.923, rotor_inertia: 33e-6, viscous: 82.6e-6, coulomb: [9.26e-3, 14.5e-3]}
     a: 0
     alpha: -pi/2
     d: 0
@@ -87,6 +98,7 @@ joints:
       inertia: [0.3e-3, 0, 0, 0.4e-3, 0, 0.3e-3]
   - name: joint6
     type: revolute
+    drive: {gear_ratio: 76.686, rotor_inertia: 33e-6, viscous: 36.7e-6, coulomb: [3.96e-3, 10.5e-3]}
     a: 0
     alpha: 0
     d: 0
