@@ -85,11 +85,14 @@ class RobotModel:
         all_bodies = [*bodies, *(b.body for b in branches)]
         found = []
         for joint, body in zip(self._linkage.joints, all_bodies):
-            problem = body.check(f"{source}: body of the link moved by joint '{joint.name}'")
+            try:
+                problem = body.check(f"body of the link moved by joint '{joint.name}'")
+            except ModelError as exc:
+                raise ModelError(str(exc), source=source) from None
             if problem is not None and warnings is None:
                 if strict_inertia:
-                    raise ModelError(problem)
-                found.append(f"{problem}; loaded as given (strict_inertia refuses it)")
+                    raise ModelError(problem, source=source)
+                found.append(f"{source}: {problem}; loaded as given (strict_inertia refuses it)")
         n = self._linkage.dof
         if payload is not None:
             payload.validate("payload")

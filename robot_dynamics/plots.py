@@ -35,7 +35,7 @@ def plot_terms(
         ax.plot(t, terms.inertia[:, k], lw=1.2, label=r"inertia $D(q)\ddot{q}$")
         ax.plot(t, terms.coriolis[:, k], lw=1.2, label=r"Coriolis/centrifugal $h(q,\dot{q})$")
         ax.plot(t, terms.gravity[:, k], lw=1.2, label=r"gravity $C(q)$")
-        for name, values in (("friction", terms.friction), ("external Jᵀw", terms.external)):
+        for name, values in (("friction", terms.friction), ("external Jᵀw", terms.external), ("drive", terms.drive)):
             if np.any(values[:, k]):
                 ax.plot(t, values[:, k], lw=1.0, ls="--", label=name)
         ax.set_ylabel(f"{joint_names[k]}\nN·m / N")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 NS = 1_000_000_000
-ALWAYS_PUBLISHED_TERMS = ("inertia", "coriolis", "gravity")  # friction and external only when configured
+ALWAYS_PUBLISHED_TERMS = ("inertia", "coriolis", "gravity")  # friction, external and drive only when configured
 
 
 def float_array(values: Any) -> array.array:
@@ -58,18 +58,21 @@ def mass_matrix(D: Any) -> Any:
 
 
 def output_messages(
-    ev: Any, joint_names: Sequence[str], *, friction: bool, wrench: bool, D: Any | None = None, live: bool = True
+    ev: Any, joint_names: Sequence[str], *, friction: bool, wrench: bool, D: Any | None = None, live: bool = True,
+    drive: bool = False,
 ) -> dict[str, Any]:
     """Output quantity → the message the node publishes for one evaluation (mass_matrix only when D is given)."""
     out = {"effort_commands": effort_commands(ev), "torques": joint_state(ev, joint_names, ev.command, with_state=True)}
     terms = ALWAYS_PUBLISHED_TERMS + (("friction",) if friction else ()) + (("external",) if wrench else ())
+    terms += ("drive",) if drive else ()
     out.update({name: joint_state(ev, joint_names, getattr(ev.terms, name)) for name in terms})
     if D is not None:
         out["mass_matrix"] = mass_matrix(D)
     if not live:  # a bag's outputs: ~/terms is the node's only
         return out
     rows = {"inertia": ev.terms.inertia, "coriolis": ev.terms.coriolis, "gravity": ev.terms.gravity,
-            "friction": ev.terms.friction, "external": ev.terms.external, "total": ev.terms.total, "command": ev.command}
+            "friction": ev.terms.friction, "external": ev.terms.external, "drive": ev.terms.drive,
+            "total": ev.terms.total, "command": ev.command}
     names = [f"{row}/{joint}" for row in rows for joint in joint_names]
     out["terms"] = joint_state(ev, names, np.concatenate(list(rows.values())))
     return out
@@ -79,5 +82,5 @@ def model_outputs(ev: Any, pipeline: Any, *, with_mass_matrix: bool = False, liv
     """`output_messages` for a FeedforwardPipeline's evaluation, with its model's friction and wrench."""
     model = pipeline.model
     D = pipeline.mass_matrix(ev) if with_mass_matrix else None
-    friction, wrench = model.friction.active, model.wrench.active
-    return output_messages(ev, pipeline.joint_names, friction=friction, wrench=wrench, D=D, live=live)
+    friction, wrench, drive = model.friction.active, model.wrench.active, model.drives.active
+    return output_messages(ev, pipeline.joint_names, friction=friction, wrench=wrench, D=D, live=live, drive=drive)

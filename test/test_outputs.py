@@ -47,6 +47,7 @@ ALL_TOPICS = {
     "~/terms",
     "~/friction",
     "~/external",
+    "~/drive",
     "~/mass_matrix",
 }
 
@@ -98,12 +99,15 @@ def test_the_table_lists_every_output_once_effort_commands_first():
 @pytest.mark.parametrize("friction", [False, True])
 @pytest.mark.parametrize("wrench", [False, True])
 @pytest.mark.parametrize("mass_matrix", [False, True])
-def test_published_outputs_follow_the_configuration(friction, wrench, mass_matrix):
-    quantities = [o.quantity for o in published(friction=friction, wrench=wrench, mass_matrix=mass_matrix)]
+@pytest.mark.parametrize("drive", [False, True])
+def test_published_outputs_follow_the_configuration(friction, wrench, mass_matrix, drive):
+    given = dict(friction=friction, wrench=wrench, mass_matrix=mass_matrix, drive=drive)
+    quantities = [o.quantity for o in published(**given)]
     expected = ["effort_commands", "torques", "inertia", "coriolis", "gravity"]
-    expected += ["friction"] * friction + ["external"] * wrench + ["mass_matrix"] * mass_matrix + ["terms"]
+    expected += ["friction"] * friction + ["external"] * wrench + ["drive"] * drive + ["mass_matrix"] * mass_matrix
+    expected += ["terms"]
     assert quantities == expected
-    offline = [o.quantity for o in published(friction=friction, wrench=wrench, mass_matrix=mass_matrix, live=False)]
+    offline = [o.quantity for o in published(**given, live=False)]
     assert offline == expected[:-1]  # ~/terms is the node's: a bag has the term topics
     assert all(o.when == When.ALWAYS for o in OUTPUTS if o.quantity in expected[:5])
 
@@ -115,6 +119,8 @@ def test_the_pipeline_publishes_what_its_model_has(arm):
     assert topics(arm) == {"effort_commands", "~/torques", "~/inertia", "~/coriolis", "~/gravity", "~/terms"}
     assert topics(arm.with_friction(viscous=0.5)) - topics(arm) == {"~/friction"}
     assert topics(arm.with_wrench([0.0, 1.0, 0.0]), True) - topics(arm) == {"~/external", "~/mass_matrix"}
+    assert topics(arm.with_drives(armature=0.01)) - topics(arm) == {"~/drive"}
+    assert topics(arm.with_drives(gear_ratio=50.0)) == topics(arm)  # a gear ratio alone adds no torque
 
 
 def test_fields_of_each_output(arm):
@@ -126,7 +132,7 @@ def test_fields_of_each_output(arm):
     assert f["position"] is ev.position and f["velocity"] is ev.velocity and f["effort"] is ev.command
     assert fields(by["coriolis"], ev) == {"effort": ev.terms.coriolis}
     t = ev.terms
-    rows = [t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.total, ev.command]
+    rows = [t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.drive, t.total, ev.command]
     assert fields(by["terms"], ev)["effort"].tolist() == np.concatenate(rows).tolist()
     D = p.mass_matrix(ev)
     assert fields(by["mass_matrix"], ev, D)["data"].tolist() == D.reshape(-1).tolist()
@@ -147,11 +153,11 @@ def test_the_nodes_messages_carry_the_cores_numbers(arm):
     assert set(out) == {"effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix",
                         "terms"}
     terms = out["terms"]
-    assert terms.header.stamp == torques.header.stamp and len(terms.name) == 7 * 2
+    assert terms.header.stamp == torques.header.stamp and len(terms.name) == 8 * 2
     assert terms.name[:2] == ["inertia/joint1", "inertia/joint2"] and terms.name[-2:] == ["command/joint1", "command/joint2"]
-    for k, row in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "total")):
+    for k, row in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "drive", "total")):
         assert list(terms.effort[2 * k : 2 * k + 2]) == getattr(ev.terms, row).tolist()
-    assert list(terms.effort[12:]) == ev.command.tolist()
+    assert list(terms.effort[14:]) == ev.command.tolist()
     for name in ("inertia", "coriolis", "gravity", "friction"):  # no wrench configured: no external
         assert np.allclose(out[name].effort, getattr(ref, name), atol=1e-12)
         assert out[name].header.stamp == torques.header.stamp
@@ -164,6 +170,7 @@ def test_the_nodes_messages_carry_the_cores_numbers(arm):
 def test_the_nodes_encoding_deserializes_to_exactly_the_oracles_messages(panda):
     """Every field of every output, for several frame_ids, more of them than the encoder keeps templates for."""
     model = panda.with_friction(0.2).with_wrench([0.0, 0.0, -5.0], [0.0, 0.0, 0.0], "base")
+    model = model.with_drives(gear_ratio=100.0, rotor_inertia=1e-5, viscous=[1e-5] * 7, coulomb_positive=0.01)
     p = FeedforwardPipeline(model, joints=list(reversed(model.joint_names)))
     encoder = Encoder(p.joint_names)
     rng = np.random.default_rng(11)
@@ -181,7 +188,7 @@ def test_the_nodes_encoding_deserializes_to_exactly_the_oracles_messages(panda):
 # ---------------------------------------------------------------------------------------------- N messages
 @pytest.mark.parametrize("source", [AccelerationSource.MESSAGE, AccelerationSource.DIFFERENTIATE])
 def test_encoder_many_rows_are_encoder_one_messages(panda, source):
-    model = panda.with_friction(0.1, 0.3)
+    model = panda.with_friction(0.1, 0.3).with_drives(armature=[0.1 * k for k in range(7)], coulomb_negative=0.2)
     joints = list(reversed(model.joint_names))
     settings = PipelineSettings(acceleration_source=source)
     batch, one = (FeedforwardPipeline(model, joints, settings) for _ in range(2))

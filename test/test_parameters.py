@@ -86,6 +86,12 @@ def test_every_parameter_is_declared_once_with_a_default_that_passes_its_own_che
         ),
         ({"wrench.frame": "world"}, "parameter wrench.frame must be one of tip, base"),
         ({"executor": "multi"}, "parameter executor must be one of events, single_threaded"),
+        # drives
+        ({"drive.armature": [-0.1]}, "parameter drive.armature must be ≥ 0, got [-0.1]"),
+        ({"drive.gear_ratio": [100.0, 0.0]}, "parameter drive.gear_ratio must not be 0, got [100.0, 0.0]"),
+        ({"drive.coulomb_negative": [-0.4]}, "parameter drive.coulomb_negative must be ≥ 0"),
+        ({"drive.viscous": [1]}, "parameter drive.viscous must be a list of numbers, got [1] (ROS 2"),
+        ({"strict_inertia": "yes"}, "parameter strict_inertia must be a bool"),
         # together
         (
             {"model_file": "a.urdf", "robot_description": "<robot/>"},
@@ -178,6 +184,57 @@ def test_what_does_not_fit_the_model_is_a_one_line_config_error(arm, changes, me
     assert text.startswith(message) and "\n" not in text, text
     if "payload.inertia" in changes:
         assert "not physically valid" in text
+
+
+def test_drive_parameters_replace_the_files_fields_and_unset_ones_keep_them():
+    puma = load_model("config/puma560.yaml")
+    state = (np.full(6, 0.2), np.full(6, 0.5), np.full(6, -1.0))
+    assert np.array_equal(configure({}).applied_to(puma).inverse_dynamics(*state).drive, puma.inverse_dynamics(*state).drive)
+    config = configure({"drive.rotor_inertia": [0.0], "drive.armature": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]})
+    changed = config.applied_to(puma)
+    assert changed.drives.reflected_armature.tolist() == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert np.array_equal(changed.drives.gear_ratio, puma.drives.gear_ratio)  # unset: the file's
+    assert np.array_equal(changed.drives.viscous, puma.drives.viscous)
+    arm = load_model(default_model_path())
+    assert not configure({}).applied_to(arm).drives.active  # the lecture's arm has none, and gets none
+    geared = configure({"drive.gear_ratio": [50.0], "drive.rotor_inertia": [1e-4]}).applied_to(arm)
+    assert geared.drives.reflected_armature.tolist() == pytest.approx([0.25, 0.25])
+    for changes, message in (
+        ({"drive.armature": [0.1, 0.2, 0.3]}, "parameter drive.armature must have 1 value or 2 (one per joint, model "
+                                              "order), got 3"),
+    ):
+        with pytest.raises(ConfigError) as info:
+            configure(changes).applied_to(arm)
+        assert str(info.value).startswith(message) and "\n" not in str(info.value), str(info.value)
+
+
+def test_friction_from_urdf_is_opt_in_and_not_beside_friction_parameters():
+    text = ('<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" '
+            'ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link><joint name="j" type="revolute"><parent link="a"/>'
+            '<child link="b"/><axis xyz="0 0 1"/><dynamics damping="0.7" friction="0.05"/></joint></robot>')
+    model = load_model(text)
+    assert not configure({}).applied_to(model).friction.active
+    used = configure({"friction.from_urdf": True, "friction.smoothing": 0.01}).applied_to(model)
+    assert used.friction.viscous.tolist() == [0.7] and used.friction.coulomb.tolist() == [0.05]
+    assert used.friction.smoothing == 0.01
+    with pytest.raises(ConfigError, match=r"^parameter friction.viscous is set and so is friction.from_urdf"):
+        configure({"friction.from_urdf": True, "friction.viscous": [0.1]}).applied_to(model)
+
+
+def test_strict_inertia_and_drive_file_reach_the_loaded_model(tmp_path):
+    odd = tmp_path / "odd.yaml"
+    odd.write_text("gravity: [0, 0, -9.81]\njoints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n")
+    model = load_configured_model(configure({"model_file": str(odd)}))
+    assert len(model.warnings) == 1 and "triangle inequality" in model.warnings[0]
+    with pytest.raises(ConfigError, match=r"^model_file '.*odd.yaml': body of the link moved by joint 'j': inertia not"):
+        load_configured_model(configure({"model_file": str(odd), "strict_inertia": True}))
+    drives = tmp_path / "drives.yaml"
+    drives.write_text("drives:\n  joint2: {gear_ratio: 10, rotor_inertia: 1.0e-3}\n")
+    arm = load_configured_model(configure({"model_file": str(default_model_path()), "drive_file": str(drives)}))
+    assert arm.drives.reflected_armature.tolist() == pytest.approx([0.0, 0.1])
+    drives.write_text("drives:\n  joint3: {armature: 1}\n")
+    with pytest.raises(ConfigError, match=r"^drive_file '.*drives.yaml': drives.joint3: the model has no joint 'joint3'"):
+        load_configured_model(configure({"model_file": str(default_model_path()), "drive_file": str(drives)}))
 
 
 # ---------------------------------------------------------------------------------------------- params files

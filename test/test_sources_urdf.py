@@ -593,8 +593,8 @@ def test_mimic_relations_compose_and_follow_held_joints():
     ghost = two_link(extra_second='<mimic joint="nobody"/>')
     model = load(ghost)
     assert model.joint_names == ["j1", "j2"]
-    assert model.warnings == ("joint 'j2' mimics 'nobody', which the file does not define: it is taken as an "
-                              "independent joint",)
+    assert model.warnings == ("<robot_description>: joint 'j2' mimics 'nobody', which the file does not define: it "
+                              "is taken as an independent joint",)
     circle = two_link(extra_first='<mimic joint="j2"/>', extra_second='<mimic joint="j1"/>')
     with pytest.raises(ModelError, match=r"mimic joints follow each other in a circle: j1 → j2 → j1"):
         load(circle)
@@ -702,7 +702,8 @@ def test_unphysical_link_in_a_folded_subtree_is_caught_before_folding():
     """The hand's own inertia would hide the TCP's negative moment once summed: each link is checked on its own."""
     text = hand_urdf().replace(link("tcp"), link("tcp", 0.01, inertia=(-1e-4, 0, 0, 1e-4, 0, 1e-4)))
     (warning,) = load(text, tip_link="hand").warnings
-    assert warning.startswith("link 'tcp' <inertial>: inertia not physically valid: a principal moment is negative")
+    assert warning.startswith("<robot_description>: link 'tcp' <inertial>: inertia not physically valid: a principal "
+                              "moment is negative")
 
 
 def test_zero_length_axis():

@@ -66,6 +66,8 @@ class NodeOptions:
     mass_matrix: bool | None = None
     clamp: bool | None = None
     node: str = DEFAULT_NODE
+    strict_inertia: bool | None = None
+    drive_file: str | None = None
 
     def overrides(self) -> dict[str, Any]:
         """Parameter name → value for the flags that were given."""
@@ -79,6 +81,8 @@ class NodeOptions:
             ("differentiation.cutoff_frequency", self.cutoff_hz),
             ("publish_mass_matrix", self.mass_matrix),
             ("clamp_to_effort_limits", self.clamp),
+            ("strict_inertia", self.strict_inertia),
+            ("drive_file", self.drive_file),
         ):
             if value is not None:
                 out[name] = value
@@ -103,6 +107,7 @@ class NodeSetup:
     topics: tuple[OutputTopic, ...]
     publish_mass_matrix: bool
     notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()  # the model's, as the node logs them at start-up
 
 
 def node_setup(options: NodeOptions) -> NodeSetup:
@@ -121,7 +126,8 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     config = configure(given)
     if config.model_from_topic:
         raise ModelError("no model: give --model FILE, or model_file / robot_description in the --params file")
-    model = config.applied_to(load_configured_model(config))
+    loaded = load_configured_model(config)
+    model = config.applied_to(loaded)
     try:
         pipeline = FeedforwardPipeline(model, config.joints or (), config.settings())
     except ValueError as exc:
@@ -134,7 +140,7 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     for output in pipeline.outputs(config.publish_mass_matrix, live=False):
         name = resolve_topic(output.topic, options.node)
         topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes))
+    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), loaded.warnings)
 
 
 def fully_qualified(node: str) -> str:
@@ -315,6 +321,8 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
     setup = node_setup(node)
     for note in setup.notes:
         print(f"note: {note}", file=sys.stderr)
+    for warning in setup.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     joint_names = list(setup.pipeline.joint_names)
     terms = [t.output.quantity for t in setup.topics if t.output.is_term]
     report = Report(topics=[t.name for t in setup.topics])
@@ -377,6 +385,8 @@ def run(args: Any) -> int:
         model=args.model, params=Path(args.params) if args.params else None, base_link=args.base_link, tip_link=args.tip_link,
         acceleration_source=args.acceleration_source, cutoff_hz=args.cutoff, mass_matrix=True if args.mass_matrix else None,
         clamp=False if args.no_clamp else None, node=fully_qualified(args.node),
+        strict_inertia=True if getattr(args, "strict_inertia", False) else None,
+        drive_file=getattr(args, "drive_file", None),
     )
     options = ProcessOptions(
         bag=Path(args.bag), output=Path(args.output), topic=args.topic, storage=args.storage or "mcap",

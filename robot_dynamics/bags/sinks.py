@@ -99,7 +99,8 @@ class PlotData:
 
         stamps = np.concatenate(self.stamps)
         t = (stamps - stamps[0]) / 1e9
-        terms = Terms(*(np.concatenate([getattr(x, f) for x in self.terms]) for f in ("inertia", "coriolis", "gravity", "friction", "external")))
+        names = ("inertia", "coriolis", "gravity", "friction", "external", "drive")
+        terms = Terms(*(np.concatenate([getattr(x, f) for x in self.terms]) for f in names))
         staged = StagedPath(path)
         try:
             plot_terms(staged.path, t, terms, list(joint_names), q=np.concatenate(self.positions), title=title)

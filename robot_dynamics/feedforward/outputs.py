@@ -36,6 +36,7 @@ class When(str, Enum):
     ALWAYS = "always"
     FRICTION = "when friction is configured"
     WRENCH = "when a tip wrench is configured"
+    DRIVE = "when drives are configured"
     MASS_MATRIX = "when publish_mass_matrix is true"
     LIVE = "by the node only (offline, the term topics carry the same)"
 
@@ -55,7 +56,7 @@ class Output:
         return self.quantity in TERMS
 
 
-TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
+TERMS = ("inertia", "coriolis", "gravity", "friction", "external", "drive")
 ALL_TERMS_ROWS = (*TERMS, "total", "command")  # the rows of ~/terms, in this order
 
 OUTPUTS = (
@@ -68,8 +69,11 @@ OUTPUTS = (
     Output("gravity", "~/gravity", JOINT_STATE, When.ALWAYS, "effort = C(q) (unclamped)"),
     Output("friction", "~/friction", JOINT_STATE, When.FRICTION, "effort = τ_f(q̇) (unclamped)"),
     Output("external", "~/external", JOINT_STATE, When.WRENCH, "effort = +Jᵀw (unclamped)"),
+    Output("drive", "~/drive", JOINT_STATE, When.DRIVE,
+           "effort = τ_drive(q̇, q̈): armature and motor friction, reflected through the gear (unclamped)"),
     Output("mass_matrix", "~/mass_matrix", FLOAT64_MULTI_ARRAY, When.MASS_MATRIX,
-           "D(q), row-major, `layout.dim` = rows (stride n²), cols (stride n)"),
+           "D(q) + diag(armature) (the drives' reflected inertia, if any), row-major, `layout.dim` = rows "
+           "(stride n²), cols (stride n)"),
     Output("terms", "~/terms", JOINT_STATE, When.LIVE,
            "every term, the total and τ as commanded in one message: name '<term>/<joint>', effort = the value"),
 )
@@ -77,10 +81,11 @@ BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
 
 
-def published(*, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
+def published(*, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True,
+              drive: bool = False) -> tuple[Output, ...]:
     """The outputs in publishing order (effort_commands first) for this configuration; `live`: the node's."""
     on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix,
-          When.LIVE: live}
+          When.LIVE: live, When.DRIVE: drive}
     return tuple(o for o in OUTPUTS if on[o.when])
 
 
@@ -95,7 +100,7 @@ def fields(output: Output, ev: Any, mass_matrix: NDArray[np.float64] | None = No
         return {"data": mass_matrix.reshape(*mass_matrix.shape[:-2], -1)}
     if output.quantity == "terms":
         t = ev.terms
-        rows = (t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.total, ev.command)
+        rows = (t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.drive, t.total, ev.command)
         return {"effort": np.concatenate(rows, axis=-1)}
     return {"effort": getattr(ev.terms, output.quantity)}
 

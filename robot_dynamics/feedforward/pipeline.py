@@ -97,9 +97,7 @@ class BatchEvaluation:
         return [self.rows(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
     def rows(self, rows: slice) -> BatchEvaluation:
-        t = self.terms
-        terms = Terms(t.inertia[rows], t.coriolis[rows], t.gravity[rows], t.friction[rows], t.external[rows],
-                      t.total[rows])
+        terms = self.terms.rows(rows)
         return replace(
             self, index=self.index[rows], layout=self.layout[rows], stamp_ns=self.stamp_ns[rows],
             position=self.position[rows], velocity=self.velocity[rows], acceleration=self.acceleration[rows],
@@ -159,7 +157,7 @@ class FeedforwardPipeline:
     def outputs(self, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
         """The outputs this model publishes, effort_commands first; `live`: the node's (else a bag's)."""
         return published(friction=self._model.friction.active, wrench=self._model.wrench.active,
-                         mass_matrix=mass_matrix, live=live)
+                         mass_matrix=mass_matrix, live=live, drive=self._model.drives.active)
 
     @property
     def _reads_effort(self) -> bool:
@@ -212,16 +210,14 @@ class FeedforwardPipeline:
         return Evaluation(values.stamp_ns, values.frame_id, q, qd, qdd, command, terms, clamped, q_model)
 
     def mass_matrix(self, evaluation: Evaluation) -> NDArray[np.float64]:
-        """D(q) at the evaluation's configuration, rows and columns in the output order."""
-        D = self._model.mass_matrix(evaluation.q_model)
+        """D(q) (+ the drives' armature on the diagonal) at the evaluation's configuration, in the output order."""
+        D = self._model.mass_matrix(evaluation.q_model, armature=True)
         return D[np.ix_(self.out, self.out)] if self._reorder else D
 
     # ------------------------------------------------------------------ shared by both paths
     def _reordered(self, terms: Terms) -> Terms:
         """The terms in the output order (last axis), the kernel's total carried along rather than added again."""
-        o = self.out
-        return Terms(terms.inertia[..., o], terms.coriolis[..., o], terms.gravity[..., o], terms.friction[..., o],
-                     terms.external[..., o], terms.total[..., o])
+        return terms.rows((..., self.out))
 
     def _clamp(self, total: Vector) -> tuple[Vector, NDArray[np.bool_]]:
         """τ as commanded and which entries the clamp changed; (n,) or (N, n)."""
@@ -319,16 +315,14 @@ class FeedforwardPipeline:
             terms = self._model.inverse_dynamics(q, qd, qdd)
         else:
             empty = np.zeros((0, self._model.dof))
-            terms = Terms(empty, empty, empty, empty, empty, empty)
+            terms = Terms(empty, empty, empty, empty, empty, empty, empty)
         finite = finite_rows(terms.total)
         if not finite.all():
             tally.add(NON_FINITE_RESULT, int((~finite).sum()))
             keep = np.flatnonzero(finite)
             accepted, q, qd, qdd = accepted[keep], q[keep], qd[keep], qdd[keep]
-            t = terms
-            terms = Terms(t.inertia[keep], t.coriolis[keep], t.gravity[keep], t.friction[keep], t.external[keep],
-                          t.total[keep])
-        D = self._model.mass_matrix(q) if mass_matrix and len(q) else None
+            terms = terms.rows(keep)
+        D = self._model.mass_matrix(q, armature=True) if mass_matrix and len(q) else None
         if mass_matrix and D is None:
             D = np.zeros((0, self._model.dof, self._model.dof))
         if self._reorder:

@@ -4,9 +4,10 @@ a robot_description received on the topic — loaded as `robot_dynamics.load_mod
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, ModelWarning
 from robot_dynamics.model import RobotModel
 from robot_dynamics.ros.parameters import Config, ConfigError
 from robot_dynamics.sources import load_model
@@ -45,21 +46,28 @@ def resolve_model_file(uri: str) -> Path:
 
 
 def load_configured_model(config: Config, robot_description: str | None = None) -> RobotModel:
-    """The model named by the start-up parameters, or by a robot_description received on the topic."""
+    """The model named by the start-up parameters, or by a robot_description received on the topic, with the
+    drive_file's drives. Its `warnings` are the caller's to report (the node logs them, `process` prints them)."""
     text = robot_description if robot_description is not None else config.robot_description
     where = "robot_description topic" if robot_description is not None else "robot_description parameter"
+    strict = config.strict_inertia
     try:
-        if text:
-            if not text.lstrip().startswith("<"):
-                raise ConfigError(f"{where}: not URDF XML (starts with {text.lstrip()[:20]!r})")
-            return load_model(text, base_link=config.base_link or None, tip_link=config.tip_link or None)
-        path = resolve_model_file(config.model_file)
-        is_urdf = path.suffix.lower() not in (".yaml", ".yml")
-        return load_model(
-            path,
-            base_link=(config.base_link or None) if is_urdf else None,
-            tip_link=(config.tip_link or None) if is_urdf else None,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ModelWarning)  # reported by the caller, once, in its own way
+            if text:
+                if not text.lstrip().startswith("<"):
+                    raise ConfigError(f"{where}: not URDF XML (starts with {text.lstrip()[:20]!r})")
+                model = load_model(text, base_link=config.base_link or None, tip_link=config.tip_link or None,
+                                   strict_inertia=strict)
+            else:
+                path = resolve_model_file(config.model_file)
+                is_urdf = path.suffix.lower() not in (".yaml", ".yml")
+                model = load_model(
+                    path,
+                    base_link=(config.base_link or None) if is_urdf else None,
+                    tip_link=(config.tip_link or None) if is_urdf else None,
+                    strict_inertia=strict,
+                )
     except ConfigError:
         raise
     except ModelError as exc:
@@ -68,3 +76,13 @@ def load_configured_model(config: Config, robot_description: str | None = None) 
         # The resolved path is worth showing when it is not what the parameter says (a package:// URI).
         resolved = f" ({exc.source})" if exc.source and config.model_file.startswith("package://") else ""
         raise ConfigError(f"model_file '{config.model_file}'{resolved}: {exc.detail}") from None
+    if not config.drive_file:
+        return model
+    from robot_dynamics.sources.drives import read_drive_file
+
+    try:
+        return read_drive_file(resolve_model_file(config.drive_file), model)
+    except ConfigError:
+        raise
+    except ModelError as exc:
+        raise ConfigError(f"drive_file '{config.drive_file}': {exc.detail}") from None

@@ -124,6 +124,8 @@ class InverseDynamicsNode(Node):
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from None
         _warm_up(model, config.publish_mass_matrix)
+        for text in loaded.warnings:  # what loads but is suspect (an unphysical inertia): once each, at start-up
+            self.get_logger().warn(f"model: {text}")
         self._loaded, self._pipeline = loaded, pipeline
         self._encoder = Encoder(pipeline.joint_names)
         self.stats.joint_names = pipeline.joint_names

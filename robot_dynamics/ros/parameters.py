@@ -20,6 +20,7 @@ from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.pipeline import PipelineSettings
 from robot_dynamics.model import RobotModel
+from robot_dynamics.parts import Drives, checked_drives
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."
@@ -47,6 +48,7 @@ class Declaration:
     length: int | None = None  # exact number of values of a double_array
     per_joint: bool = False  # 1 value for every joint, or one per joint (model order)
     nonnegative: bool = False
+    nonzero: bool = False
 
     @property
     def constraints(self) -> str:
@@ -60,6 +62,8 @@ class Declaration:
             parts.append("1 or n numbers (model order)")
         if self.nonnegative:
             parts.append("≥ 0")
+        if self.nonzero:
+            parts.append("≠ 0")
         if self.range is not None:
             parts.append(f"{self.range[0]:g} … {self.range[1]:g}")
         return ", ".join(parts)
@@ -86,6 +90,8 @@ class Declaration:
                 raise ConfigError(f"parameter {self.name} must be finite, got {list(value)}")
             if self.nonnegative and (v < 0).any():
                 raise ConfigError(f"parameter {self.name} must be ≥ 0, got {list(value)}")
+            if self.nonzero and (v == 0).any():
+                raise ConfigError(f"parameter {self.name} must not be 0, got {list(value)}")
         return value
 
 
@@ -130,7 +136,11 @@ DECLARATIONS = (
     Declaration("tip_link", "string", "", "URDF chain end (empty: the single leaf)."),
     Declaration("joints", "string_array", None, "Order of the outputs; must name every model joint once (unset: the "
                 "chain's order)."),
-    Declaration("publish_mass_matrix", "bool", False, "Publish D(q) on ~/mass_matrix."),
+    Declaration("strict_inertia", "bool", False, "Refuse a model with a physically invalid inertia (otherwise it "
+                "loads with a warning naming the link)."),
+    Declaration("drive_file", "string", "", "Drive file (YAML: each joint's gear ratio, rotor inertia, armature, motor "
+                "friction; see the README) whose joints' drives replace the model file's; package:// like model_file."),
+    Declaration("publish_mass_matrix", "bool", False, "Publish D(q) (+ the drives' armature) on ~/mass_matrix."),
     Declaration("executor", "string", "events", "events (rclpy.experimental.EventsExecutor driven by a spin_once "
                 "loop) or single_threaded (rclpy's default executor).", choices=EXECUTORS),
     Declaration("diagnostics_period", "double", 1.0, "Seconds between /diagnostics messages.", range=(0.05, 60.0)),
@@ -146,8 +156,23 @@ DECLARATIONS = (
                 "or one per joint.", runtime=True, per_joint=True, nonnegative=True),
     Declaration("friction.coulomb", "double_array", (0.0,), "Coulomb friction, N·m: one value for every joint or one "
                 "per joint.", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("friction.smoothing", "double", 1e-3, "Coulomb smoothing: tanh(q̇ / smoothing), rad/s.", runtime=True,
-                range=(1e-9, 1000.0)),
+    Declaration("friction.smoothing", "double", 1e-3, "Coulomb smoothing: tanh(q̇ / smoothing), rad/s (the drives' "
+                "Coulomb friction too).", runtime=True, range=(1e-9, 1000.0)),
+    Declaration("friction.from_urdf", "bool", False, "Use the URDF's <dynamics damping friction> as viscous and Coulomb "
+                "friction (friction.viscous and friction.coulomb must then be left at 0).", runtime=True),
+    Declaration("drive.gear_ratio", "double_array", None, "Gear ratio per joint, motor turns per joint turn (unset: "
+                "the model or drive file's, else 1).", runtime=True, per_joint=True, nonzero=True),
+    Declaration("drive.armature", "double_array", None, "Armature per joint, kg·m² on the joint side, added to "
+                "gear_ratio² · rotor_inertia (unset: the file's, else 0).", runtime=True, per_joint=True,
+                nonnegative=True),
+    Declaration("drive.rotor_inertia", "double_array", None, "Rotor inertia per joint, kg·m², motor side (unset: the "
+                "file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
+    Declaration("drive.viscous", "double_array", None, "Motor viscous friction per joint, N·m·s/rad, motor side "
+                "(unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
+    Declaration("drive.coulomb_positive", "double_array", None, "Motor Coulomb friction moving in +, N·m, motor side "
+                "(unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
+    Declaration("drive.coulomb_negative", "double_array", None, "Motor Coulomb friction moving in −, N·m, a magnitude, "
+                "motor side (unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
     Declaration("wrench.force", "double_array", (0.0, 0.0, 0.0), "Force the robot exerts at the tip, N.", runtime=True,
                 length=3),
     Declaration("wrench.torque", "double_array", (0.0, 0.0, 0.0), "Torque the robot exerts at the tip, N·m.",
@@ -210,26 +235,48 @@ class Config:
         )
 
     def applied_to(self, model: RobotModel) -> RobotModel:
-        """The model with this gravity, payload, friction and wrench; ConfigError (naming the parameter) otherwise."""
+        """The model with this gravity, payload, friction, drives and wrench; ConfigError (naming the parameter)
+        otherwise."""
         try:
             if self.gravity is not None:
                 model = model.with_gravity(self.gravity)
             p, f, w = self.payload, self.friction, self.wrench
             model = model.with_payload(p.mass, p.com, p.inertia)
-            per_joint = {}
-            for d in (BY_NAME["friction.viscous"], BY_NAME["friction.coulomb"]):
-                values = self.values[d.name]
-                if len(values) not in (1, model.dof):
-                    raise ConfigError(f"parameter {d.name} must have 1 value or {model.dof} (one per joint, model "
-                                      f"order), got {len(values)}")
-                per_joint[d.name] = values[0] if len(values) == 1 else list(values)
-            model = model.with_friction(*per_joint.values(), f.smoothing)
+            per_joint = {name: _per_joint(self.values[name], name, model.dof)
+                         for name in ("friction.viscous", "friction.coulomb")}
+            if f.from_urdf:
+                given = [name for name, value in per_joint.items() if np.any(value)]
+                if given:
+                    raise ConfigError(f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's <dynamics> "
+                                      "is the friction then, leave friction.viscous and friction.coulomb at 0")
+                model = model.with_urdf_friction(f.smoothing)
+            else:
+                model = model.with_friction(*per_joint.values(), f.smoothing)
+            model = _with_drive_parameters(model, self.values)
             return model.with_wrench(w.force, w.torque, w.frame)
         except ConfigError:
             raise
         except (ModelError, ValueError) as exc:
             text = str(exc)
             raise ConfigError(text if text.startswith("parameter") else f"parameter {text}") from None
+
+
+def _per_joint(values: tuple[float, ...], name: str, dof: int) -> float | list[float]:
+    """A per-joint parameter's value for the model: one number for every joint, or one per joint."""
+    if len(values) not in (1, dof):
+        raise ConfigError(f"parameter {name} must have 1 value or {dof} (one per joint, model order), got {len(values)}")
+    return values[0] if len(values) == 1 else list(values)
+
+
+def _with_drive_parameters(model: RobotModel, values: Mapping[str, Any]) -> RobotModel:
+    """The model with the drive.* parameters that are set replacing those fields of its drives (the file's)."""
+    given = {key: values[f"drive.{key}"] for key in Drives.FIELDS if values.get(f"drive.{key}") is not None}
+    if not given:
+        return model
+    fields = {key: getattr(model.drives, key) for key in Drives.FIELDS}
+    fields.update({key: _per_joint(value, f"drive.{key}", model.dof) for key, value in given.items()})
+    return model.with_drives(checked_drives(model.dof, *(fields[key] for key in Drives.FIELDS),
+                                            joint_names=model.joint_names))
 
 
 def configure(values: Mapping[str, Any]) -> Config:

@@ -173,8 +173,8 @@ def _mimic_relations(tree: UrdfTree, notes: list[str]) -> dict[str, _Follows]:
             continue
         leader = joints.get(joint.mimic)
         if leader is None:
-            notes.append(f"joint '{joint.name}' mimics '{joint.mimic}', which the file does not define: it is taken "
-                         "as an independent joint")
+            notes.append(f"{tree.source}: joint '{joint.name}' mimics '{joint.mimic}', which the file does not "
+                         "define: it is taken as an independent joint")
         elif leader.type in _UNSUPPORTED:
             raise ModelError(f"joint '{joint.name}' mimics the {leader.type} joint '{leader.name}'", source=tree.source)
         else:
@@ -228,7 +228,7 @@ class _Folding:
         if problem is not None:
             if self.strict_inertia:
                 raise ModelError(problem, source=self.tree.source)
-            self.notes.append(problem + _STRICT_HINT)
+            self.notes.append(f"{self.tree.source}: {problem}{_STRICT_HINT}")
         return body
 
     def body(self, link: str, skip: UrdfJoint | None) -> RigidBody:
