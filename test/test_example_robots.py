@@ -102,37 +102,49 @@ class Xml:
 
 
 # ---------------------------------------------------------------------------------------------- the reference
-def reference(pm, xml: Xml, ours, q, qd, qdd) -> dict[str, np.ndarray]:
-    """Pinocchio's terms and mass matrix of our joints: the full model driven by ours, projected by Gᵀ."""
-    data = pm.createData()
+def driven(pm, xml: Xml, ours):
+    """(G, position): Pinocchio's joint rates from ours, v = G q̇, and its configuration for one of ours, q ↦ q_pin.
+
+    A joint we have is ours; one that follows ours (through any mimic chain) moves along the relation; any other is
+    held at 0, or at its offset if it follows a held joint; a Pinocchio mimic joint (nv = 0) is Pinocchio's."""
     ours_index = {name: d for d, name in enumerate(ours.joint_names)}
     G = np.zeros((pm.nv, ours.dof))
-    position: list[tuple[int, int, float, int, float]] = []  # (idx_q, nq, value's a, d, b) for each pin joint
+    placed: list[tuple[int, int, float, int, float]] = []  # (idx_q, nq, a, d, b) of each joint not at neutral
     for i in range(1, pm.njoints):
         joint = pm.joints[i]
         if joint.nv == 0:
-            continue  # a Pinocchio mimic joint: Pinocchio drives it
+            continue
         leader, a, b = xml.follows(pm.names[i])
         d = ours_index.get(leader, -1)
-        if d < 0:  # held: at 0, or a follower of a held joint at its offset
-            a, b = 0.0, (b if leader is not None and leader != pm.names[i] else 0.0)
-        else:
+        if d >= 0:
             G[joint.idx_v, d] = a
-        position.append((joint.idx_q, joint.nq, a, d, b))
+            placed.append((joint.idx_q, joint.nq, a, d, b))
+        elif leader is not None and leader != pm.names[i] and b != 0.0:
+            placed.append((joint.idx_q, joint.nq, 0.0, 0, b))  # a follower of a held joint, at its offset
+        # else held at 0: Pinocchio's neutral position (also right for a joint with nq > 2)
+
+    def position(q: np.ndarray) -> np.ndarray:
+        qp = pin.neutral(pm)
+        for idx_q, nq, a, d, b in placed:
+            angle = a * q[d] + b
+            qp[idx_q : idx_q + nq] = (np.cos(angle), np.sin(angle)) if nq == 2 else angle
+        return qp
+
+    return G, position
+
+
+def reference(pm, xml: Xml, ours, q, qd, qdd) -> dict[str, np.ndarray]:
+    """Pinocchio's terms and mass matrix of our joints: the full model driven by ours, projected by Gᵀ."""
+    data = pm.createData()
+    G, position = driven(pm, xml, ours)
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("total", "inertia", "coriolis", "gravity", "mass_matrix")}
     for state in zip(q, qd, qdd):
-        qp = pin.neutral(pm)
-        for idx_q, nq, a, d, b in position:
-            if d < 0 and b == 0.0:
-                continue  # held at 0: Pinocchio's neutral position (also right for a joint with nq > 2)
-            angle = (a * state[0][d] if d >= 0 else 0.0) + b
-            qp[idx_q : idx_q + nq] = (np.cos(angle), np.sin(angle)) if nq == 2 else angle
-        vp, ap = G @ state[1], G @ state[2]
+        qp, vp, ap = position(state[0]), G @ state[1], G @ state[2]
         tau = pin.rnea(pm, data, qp, vp, ap).copy()
         nle = pin.nonLinearEffects(pm, data, qp, vp).copy()
         g = pin.computeGeneralizedGravity(pm, data, qp).copy()
-        M = pin.crba(pm, data, qp).copy()
-        M = np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(pm, pm.createData(), qp).copy()  # fresh Data: with mimic joints, a second crba on the same
+        M = np.triu(M) + np.triu(M, 1).T  # Data gave another matrix in Pinocchio 4.1 (its rnea agrees either way)
         for name, value in (("total", tau), ("inertia", tau - nle), ("coriolis", nle - g), ("gravity", g)):
             out[name].append(G.T @ value)
         out["mass_matrix"].append(G.T @ M @ G)
