@@ -485,3 +485,44 @@ def test_offline_processing_writes_every_inputs_terms_whatever_terms_decimation_
     assert main(["process", str(bag), "--params", str(params), "-o", str(tmp_path / "out")]) == 0
     assert "note: terms_decimation is ignored offline" in capsys.readouterr().err
     assert len(_efforts(tmp_path / "out", "/inverse_dynamics/inertia")) == 7
+
+
+# ---------------------------------------------------------------------------------------------- drives
+def test_process_writes_the_drive_term_and_the_armature_in_the_mass_matrix(tmp_path):
+    """The Puma with its drives, and a drive file given by the flag: <node>/drive is the core's drive term, the
+    commanded τ includes it, and <node>/mass_matrix is D + diag(armature); --strict-inertia refuses an odd model."""
+    puma = ROOT_CONFIG / "puma560.yaml"
+    joints = [f"joint{k}" for k in range(1, 7)]
+    states = trajectory_states(joints, 40, seed=5)
+    bag = write_bag(tmp_path / "in", states)
+    drives = tmp_path / "drives.yaml"
+    drives.write_text("drives:\n  joint6: {gear_ratio: 20, armature: 0.01, coulomb: [0.02, 0.03]}\n")
+    out = tmp_path / "out"
+    result = subprocess.run(cli_command("process", str(bag), "--model", str(puma), "--drive-file", str(drives),
+                                        "--mass-matrix", "-o", str(out)), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    model = load_model(puma, drives=drives)
+    q, qd, qdd = (np.array([getattr(s, f) for s in states], dtype=float) for f in ("position", "velocity", "effort"))
+    terms = model.inverse_dynamics(q, qd, qdd)
+    assert "/inverse_dynamics/drive" in topics_of(out)
+    assert np.array_equal(_efforts(out, "/inverse_dynamics/drive"), terms.drive) and np.any(terms.drive)
+    assert np.array_equal(_efforts(out, "/inverse_dynamics/torques"), terms.total)
+    from std_msgs.msg import Float64MultiArray
+
+    D = np.array([np.asarray(m.data).reshape(6, 6) for _, m in rclpy_messages(out, "/inverse_dynamics/mass_matrix",
+                                                                               Float64MultiArray)])
+    np.testing.assert_array_equal(D, model.mass_matrix(q, armature=True))
+    odd = tmp_path / "odd.yaml"
+    odd.write_text("gravity: [0, 0, -9.81]\njoints: [{name: joint1, type: revolute, link: {mass: 1, inertia: "
+                   "[1, 0, 0, 1, 0, 5]}}]\n")
+    lenient = subprocess.run(cli_command("process", str(bag), "--model", str(odd), "-o", str(tmp_path / "o1")),
+                             capture_output=True, text=True, timeout=120)
+    assert lenient.returncode == 0 and "warning: " in lenient.stderr and "triangle inequality" in lenient.stderr
+    strict = subprocess.run(cli_command("process", str(bag), "--model", str(odd), "--strict-inertia", "-o",
+                                        str(tmp_path / "o2")), capture_output=True, text=True, timeout=120)
+    lines = strict.stderr.strip().splitlines()
+    assert strict.returncode == 2 and len(lines) == 1 and "inertia not physically valid" in lines[0], strict.stderr
+    assert not (tmp_path / "o2").exists()
+
+
+ROOT_CONFIG = Path(__file__).resolve().parent.parent / "config"
