@@ -351,7 +351,8 @@ class RobotModel:
             "warnings": self._warnings,
             "friction_from_urdf": self._friction_from_urdf,
         }
-        return RobotModel(list(self._chain_joints), list(self._bodies), **{**settings, **changes})  # type: ignore[arg-type]
+        settings.update(changes)
+        return RobotModel(list(self._chain_joints), list(self._bodies), **settings)  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ the terms
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -330,10 +330,10 @@ class Terms:
         elif self.total is None:
             self.total = self.inertia + self.coriolis + self.gravity + self.friction + self.external + self.drive
 
-    def rows(self, index: object) -> Terms:
+    def rows(self, i: Any) -> Terms:
         """Every term (and the total) indexed alike: `terms.rows(keep)` for rows, `terms.rows((..., order))`."""
-        return Terms(self.inertia[index], self.coriolis[index], self.gravity[index], self.friction[index],  # type: ignore[index]
-                     self.external[index], self.drive[index], self.total[index])  # type: ignore[index]
+        return Terms(self.inertia[i], self.coriolis[i], self.gravity[i], self.friction[i], self.external[i],
+                     self.drive[i], self.total[i])
 
 
 # ---------------------------------------------------------------------------------------------- checked numbers
@@ -412,7 +412,8 @@ def checked_drives(
 
     zero = np.flatnonzero(values["gear_ratio"] == 0.0)
     if len(zero):
-        raise ModelError(f"{prefix}gear_ratio must not be 0 ({joint(int(zero[0]))}): a motor turns the joint through it")
+        raise ModelError(f"{prefix}gear_ratio must not be 0 ({joint(int(zero[0]))}): the motor turns the joint "
+                         "through it")
     for key in Drives.FIELDS[1:]:
         negative = np.flatnonzero(values[key] < 0.0)
         if len(negative):

@@ -33,7 +33,8 @@ def states() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Random states and the toolbox's named poses, joint velocities away from rest (and one joint at rest)."""
     rng = np.random.default_rng(560)
     poses = [rng.uniform(-np.pi, np.pi, 6) for _ in range(6)]
-    poses += [np.zeros(6), np.array([0, np.pi / 2, -np.pi / 2, 0, 0, 0]), np.array([0, np.pi / 4, -np.pi, 0, np.pi / 4, 0])]
+    poses += [np.zeros(6), np.array([0, np.pi / 2, -np.pi / 2, 0, 0, 0])]  # the toolbox's qz and qr
+    poses += [np.array([0, np.pi / 4, -np.pi, 0, np.pi / 4, 0])]  # and qn
     out = []
     for q in poses:
         qd = rng.uniform(0.05, 2.0, 6) * rng.choice([-1.0, 1.0], 6)
@@ -87,5 +88,5 @@ def test_the_mass_matrix_with_armature_is_the_toolboxs_inertia(toolbox, puma):
         close(puma.mass_matrix(q, armature=True), toolbox.inertia(q), "D + diag(G² Jm)")
         rigid_D = puma.mass_matrix(q)
         close(rigid_D, rigid(toolbox).inertia(q), "D")
-        np.testing.assert_allclose(np.diag(puma.mass_matrix(q, armature=True) - rigid_D), puma.drives.reflected_armature,
-                                   rtol=1e-12)
+        armature = np.diag(puma.mass_matrix(q, armature=True) - rigid_D)
+        np.testing.assert_allclose(armature, puma.drives.reflected_armature, rtol=1e-12)

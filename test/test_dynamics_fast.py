@@ -194,7 +194,8 @@ def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
 
 def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
     model = chain_model(14, 3)
-    with pytest.raises(ModelError, match=r"friction must be \(3, 3\), the wrench \(7,\) and the drives \(3, 4\), got \(2, 3\)"):
+    with pytest.raises(ModelError, match=r"friction must be \(3, 3\), the wrench \(7,\) and the drives \(3, 4\), got "
+                                         r"\(2, 3\)"):
         fast.Kernel.of(model.chain, np.zeros((2, 3)), np.zeros(7))
     with pytest.raises(ModelError, match=r"got \(3, 3\), \(6,\) and \(3, 4\)"):
         fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(6))

@@ -164,7 +164,8 @@ def test_drives_of_a_plain_chain_in_the_kernel_are_numpys():
         assert_close(getattr(fast_terms, name), getattr(reference, name), name)
     G = model.drives.gear_ratio
     expected = (G**2 * 2e-4 + model.drives.armature) * qdd + G**2 * 1e-3 * qd
-    expected += np.abs(G) * np.where(qd >= 0, model.drives.coulomb_positive, model.drives.coulomb_negative) * np.tanh(qd / 0.05)
+    coulomb = np.where(qd >= 0, model.drives.coulomb_positive, model.drives.coulomb_negative)
+    expected += np.abs(G) * coulomb * np.tanh(qd / 0.05)
     assert_close(fast_terms.drive, expected, "τ_drive")
     assert fast_terms.drive[10, 0] != 0.0 and np.all(np.sign(fast_terms.drive[:, 0] - expected[:, 0] + 1) == 1)
     D, Da = model.mass_matrix(q[0]), model.mass_matrix(q[0], armature=True)

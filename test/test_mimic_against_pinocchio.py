@@ -44,7 +44,8 @@ def random_mimic_urdf(rng: np.random.Generator, pinocchio_mimic: bool = False) -
                      f'{random_origin(rng)}{axis_xml}{mimic}</joint>')
 
     def kind() -> str:
-        return str(rng.choice(["revolute", "prismatic", "continuous"], p=[0.5, 0.3, 0.2] if continuous else [0.6, 0.4, 0]))
+        shares = [0.5, 0.3, 0.2] if continuous else [0.6, 0.4, 0.0]
+        return str(rng.choice(["revolute", "prismatic", "continuous"], p=shares))
 
     add("j1", "revolute", "base", "l1")
     add("j2", "prismatic", "l1", "l2")

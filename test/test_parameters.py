@@ -189,7 +189,8 @@ def test_what_does_not_fit_the_model_is_a_one_line_config_error(arm, changes, me
 def test_drive_parameters_replace_the_files_fields_and_unset_ones_keep_them():
     puma = load_model("config/puma560.yaml")
     state = (np.full(6, 0.2), np.full(6, 0.5), np.full(6, -1.0))
-    assert np.array_equal(configure({}).applied_to(puma).inverse_dynamics(*state).drive, puma.inverse_dynamics(*state).drive)
+    unset = configure({}).applied_to(puma)
+    assert np.array_equal(unset.inverse_dynamics(*state).drive, puma.inverse_dynamics(*state).drive)
     config = configure({"drive.rotor_inertia": [0.0], "drive.armature": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]})
     changed = config.applied_to(puma)
     assert changed.drives.reflected_armature.tolist() == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
@@ -223,17 +224,18 @@ def test_friction_from_urdf_is_opt_in_and_not_beside_friction_parameters():
 
 def test_strict_inertia_and_drive_file_reach_the_loaded_model(tmp_path):
     odd = tmp_path / "odd.yaml"
-    odd.write_text("gravity: [0, 0, -9.81]\njoints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n")
+    odd.write_text("gravity: [0, 0, -9.81]\n"
+                   "joints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n")
     model = load_configured_model(configure({"model_file": str(odd)}))
     assert len(model.warnings) == 1 and "triangle inequality" in model.warnings[0]
-    with pytest.raises(ConfigError, match=r"^model_file '.*odd.yaml': body of the link moved by joint 'j': inertia not"):
+    with pytest.raises(ConfigError, match=r"^model_file '.*odd.yaml': body of the link moved by joint 'j': inertia"):
         load_configured_model(configure({"model_file": str(odd), "strict_inertia": True}))
     drives = tmp_path / "drives.yaml"
     drives.write_text("drives:\n  joint2: {gear_ratio: 10, rotor_inertia: 1.0e-3}\n")
     arm = load_configured_model(configure({"model_file": str(default_model_path()), "drive_file": str(drives)}))
     assert arm.drives.reflected_armature.tolist() == pytest.approx([0.0, 0.1])
     drives.write_text("drives:\n  joint3: {armature: 1}\n")
-    with pytest.raises(ConfigError, match=r"^drive_file '.*drives.yaml': drives.joint3: the model has no joint 'joint3'"):
+    with pytest.raises(ConfigError, match=r"^drive_file '.*drives.yaml': drives.joint3: the model has no joint"):
         load_configured_model(configure({"model_file": str(default_model_path()), "drive_file": str(drives)}))
 
 

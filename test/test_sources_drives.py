@@ -8,13 +8,15 @@ import pytest
 import robot_dynamics
 from robot_dynamics import ModelError
 
-URDF = """<robot name="arm">
+INERTIAL = '<inertial>{}<mass value="{}"/><inertia ixx="{}" ixy="0" ixz="0" iyy="{}" iyz="0" izz="{}"/></inertial>'
+URDF = f"""<robot name="arm">
   <link name="base"/>
-  <link name="l1"><inertial><mass value="2"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
-  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
-  <link name="l3"><inertial><mass value="0.1"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <link name="l1">{INERTIAL.format("", 2, 0.1, 0.1, 0.1)}</link>
+  <link name="l2">{INERTIAL.format('<origin xyz="0.2 0 0"/>', 1, 0.01, 0.02, 0.02)}</link>
+  <link name="l3">{INERTIAL.format("", 0.1, 0.001, 0.001, 0.001)}</link>
   <joint name="shoulder" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>
-  <joint name="elbow" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/></joint>
+  <joint name="elbow" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 1 0"/></joint>
   <joint name="twin" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.4 0 0"/><axis xyz="0 1 0"/>
     <mimic joint="elbow" multiplier="-1"/></joint>
 </robot>
@@ -82,7 +84,8 @@ def test_a_drive_file_replaces_a_dh_files_drives_joint_by_joint(tmp_path):
         ("drives:\n  elbow: {viscous: .inf}\n", r"drives.elbow.viscous must be finite"),
         ("drives:\n  elbow: 5\n", r"drives.elbow must be a mapping of gear_ratio, rotor_inertia"),
         ("drives:\n  elbo: {armature: 1}\n", r"drives.elbo: the model has no joint 'elbo'; did you mean 'elbow'\?"),
-        ("drives:\n  twin: {armature: 1}\n", r"drives.twin: it is a mimic joint: give the drive of the joint it follows"),
+        ("drives:\n  twin: {armature: 1}\n", r"drives.twin: it is a mimic joint: give the drive of the joint it "
+                                             r"follows"),
         ("drives: [shoulder]\n", r"a drive file is one mapping 'drives:' of joint name → its drive"),
         ("motors:\n  elbow: {armature: 1}\n", r"a drive file is one mapping 'drives:'"),
         ("drives:\n  elbow: {armature: [1\n", r"not valid YAML at line"),

@@ -520,7 +520,8 @@ def projected(full, coordinates, q, qd, qdd):
 def test_a_mimic_joint_on_the_chain_follows_its_joint(method):
     """j2 = 2 j1 − 0.3: one input; τ and D are the two-joint chain's, driven along the relation and projected."""
     model = load(two_link(extra_second='<mimic joint="j1" multiplier="2" offset="-0.3"/>'))
-    assert model.joint_names == ["j1"] and model.mimic_joints == ("j2",) and [j.name for j in model.chain_joints] == ["j1", "j2"]
+    assert model.joint_names == ["j1"] and model.mimic_joints == ("j2",)
+    assert [j.name for j in model.chain_joints] == ["j1", "j2"]
     assert "mimic j2" in model.describe() and not model.is_chain
     full = load(two_link())
     rng = np.random.default_rng(4)
@@ -582,9 +583,11 @@ def test_mimic_relations_compose_and_follow_held_joints():
                       extra='<mimic joint="j1" multiplier="-0.5" offset="0.2"/>') + "</robot>")
     model = load(arm, tip_link="l2")
     (j2,) = [j for j in model.chain_joints if j.name == "j2"]
-    assert j2.mimic.joint == "j1" and j2.mimic.multiplier == pytest.approx(-1.5) and j2.mimic.offset == pytest.approx(0.7)
+    assert j2.mimic.joint == "j1" and j2.mimic.multiplier == pytest.approx(-1.5)
+    assert j2.mimic.offset == pytest.approx(0.7)
     assert [b.joint.name for b in model.branches] == ["m"]
-    held = load(hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', '<mimic joint="f1" offset="0.01"/>'), tip_link="hand")
+    held_text = hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', '<mimic joint="f1" offset="0.01"/>')
+    held = load(held_text, tip_link="hand")
     assert held.locked_joints == ("f1", "f2") and not held.branches
     moved = load(hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', "").replace(
         'xyz="0.0 -0.02 0.06"', 'xyz="0.0 -0.03 0.06"'), tip_link="hand")  # f2 held at 0.01 along its −y axis

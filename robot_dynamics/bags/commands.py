@@ -103,7 +103,8 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--strict-inertia", action="store_true",
                    help="refuse a model with a physically invalid inertia (default: load it with a warning)")
     p.add_argument("--drive-file", metavar="FILE",
-                   help="drive file (YAML) whose joints' drives replace the model file's; else drive_file from --params")
+                   help="drive file (YAML) whose joints' drives replace the model file's (else drive_file from "
+                   "--params)")
     p.add_argument("--node", default=DEFAULT_NODE, metavar="NAME",
                    help=f"the node's fully qualified name, for the output topic names (default {DEFAULT_NODE})")
     p.add_argument("-o", "--output", required=True, metavar="OUT_BAG", help="the output bag directory to create")

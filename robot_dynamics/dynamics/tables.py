@@ -93,7 +93,8 @@ def tree_tables(
     tables = []
     for p, chain in enumerate(paths):
         if coordinates[p].shape != (chain.dof, 3):
-            raise ModelError(f"kernel tables: path {p} has {chain.dof} joints but a coordinate map {coordinates[p].shape}")
+            raise ModelError(f"kernel tables: path {p} has {chain.dof} joints but a coordinate map "
+                             f"{coordinates[p].shape}")
         tables.append(chain_tables(chain, wrench=wrench if p == 0 else None))
     rows = np.cumsum([0] + [t.links.shape[0] for t in tables])
     entries = np.cumsum([0] + [t.loads.shape[0] for t in tables])

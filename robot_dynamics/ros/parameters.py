@@ -158,8 +158,8 @@ DECLARATIONS = (
                 "per joint.", runtime=True, per_joint=True, nonnegative=True),
     Declaration("friction.smoothing", "double", 1e-3, "Coulomb smoothing: tanh(q̇ / smoothing), rad/s (the drives' "
                 "Coulomb friction too).", runtime=True, range=(1e-9, 1000.0)),
-    Declaration("friction.from_urdf", "bool", False, "Use the URDF's <dynamics damping friction> as viscous and Coulomb "
-                "friction (friction.viscous and friction.coulomb must then be left at 0).", runtime=True),
+    Declaration("friction.from_urdf", "bool", False, "Use the URDF's <dynamics damping friction> as viscous and "
+                "Coulomb friction (friction.viscous and friction.coulomb must then be left at 0).", runtime=True),
     Declaration("drive.gear_ratio", "double_array", None, "Gear ratio per joint, motor turns per joint turn (unset: "
                 "the model or drive file's, else 1).", runtime=True, per_joint=True, nonzero=True),
     Declaration("drive.armature", "double_array", None, "Armature per joint, kg·m² on the joint side, added to "
@@ -247,8 +247,9 @@ class Config:
             if f.from_urdf:
                 given = [name for name, value in per_joint.items() if np.any(value)]
                 if given:
-                    raise ConfigError(f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's <dynamics> "
-                                      "is the friction then, leave friction.viscous and friction.coulomb at 0")
+                    raise ConfigError(f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's "
+                                      "<dynamics> is the friction then (leave friction.viscous and friction.coulomb "
+                                      "at 0)")
                 model = model.with_urdf_friction(f.smoothing)
             else:
                 model = model.with_friction(*per_joint.values(), f.smoothing)
@@ -264,7 +265,8 @@ class Config:
 def _per_joint(values: tuple[float, ...], name: str, dof: int) -> float | list[float]:
     """A per-joint parameter's value for the model: one number for every joint, or one per joint."""
     if len(values) not in (1, dof):
-        raise ConfigError(f"parameter {name} must have 1 value or {dof} (one per joint, model order), got {len(values)}")
+        raise ConfigError(f"parameter {name} must have 1 value or {dof} (one per joint, model order), got "
+                          f"{len(values)}")
     return values[0] if len(values) == 1 else list(values)
 
 

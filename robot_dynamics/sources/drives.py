@@ -76,7 +76,8 @@ def with_joint_drives(model: RobotModel, given: Mapping[str, Mapping[str, float]
                 raise ModelError(f"drives.{joint}: it is a mimic joint: give the drive of the joint it follows",
                                  source=source)
             close = difflib.get_close_matches(joint, names, n=3, cutoff=0.5)
-            hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else f" (joints: {', '.join(names)})"
+            joints = ", ".join(names)
+            hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else f" (joints: {joints})"
             raise ModelError(f"drives.{joint}: the model has no joint '{joint}'{hint}", source=source)
         k = names.index(joint)
         for key, value in values.items():
