@@ -106,6 +106,15 @@ class Linkage:
         return c[:, 1] * q[..., c[:, 0].astype(int)] + c[:, 2]
 
 
+    def reflected(self, values: Sequence[float], squared: bool = True) -> Vector:
+        """Per independent joint, the sum of a per-joint coefficient over the joints it drives, each reflected by
+        its multiplier: a² c for a viscous one (a rate times a rate), |a| c for a Coulomb one."""
+        out = np.zeros(self.dof)
+        for value, (d, a, _) in zip(values, self.coordinates):
+            out[int(d)] += (a * a if squared else abs(a)) * value
+        return out
+
+
 def _paths(parents: list[int], chain_length: int) -> tuple[tuple[int, ...], ...]:
     """Path 0: the chain; then the path to every other leaf (a joint no other hangs on), in joint order."""
     def to_base(k: int) -> tuple[int, ...]:

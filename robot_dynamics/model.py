@@ -21,9 +21,9 @@ from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.linkage import Linkage
+from robot_dynamics.drives import Drives, checked_drives
 from robot_dynamics.parts import (
     Branch,
-    Drives,
     Friction,
     Joint,
     Mimic,
@@ -31,7 +31,6 @@ from robot_dynamics.parts import (
     Terms,
     Wrench,
     WrenchFrame,
-    checked_drives,
     checked_friction,
     checked_scalar,
     checked_vector,
@@ -39,6 +38,7 @@ from robot_dynamics.parts import (
     inertia_tensor,
 )
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
+from robot_dynamics.states import checked, ready1, ready3
 
 Vector = NDArray[np.float64]
 Method = Literal["fast", "explicit"]
@@ -219,13 +219,10 @@ class RobotModel:
 
     @property
     def urdf_friction(self) -> tuple[Vector, Vector]:
-        """(viscous, coulomb) per independent joint from the URDF's <dynamics damping friction>, a mimic joint's
-        reflected onto the joint it follows (a² damping, |a| friction); zeros where the file gives none."""
-        viscous, coulomb = np.zeros(self.dof), np.zeros(self.dof)
-        for joint, (d, a, _) in zip(self._linkage.joints, self._linkage.coordinates):
-            viscous[int(d)] += a * a * joint.damping
-            coulomb[int(d)] += abs(a) * joint.friction
-        return viscous, coulomb
+        """(viscous, coulomb) per independent joint from the URDF's <dynamics damping friction> (Linkage.reflected)."""
+        joints = self._linkage.joints
+        viscous = self._linkage.reflected([j.damping for j in joints])
+        return viscous, self._linkage.reflected([j.friction for j in joints], squared=False)
 
     @property
     def is_chain(self) -> bool:
@@ -358,7 +355,7 @@ class RobotModel:
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw + τ_drive, for one state (n,) or a batch (N, n)."""
         if method == "fast":
-            if not _ready3(q, qd, qdd):
+            if not ready3(q, qd, qdd):
                 q, qd, qdd = self._states(q, qd, qdd, finite=False)
             try:  # the compiled kernel checks shapes and finiteness itself, so the good path pays for it once
                 out = self._terms(self._kernel, q, qd, qdd)  # type: ignore[arg-type]
@@ -428,7 +425,7 @@ class RobotModel:
     # ------------------------------------------------------------------ internals
     def _fast(self, function: Callable[..., Matrix], q: ArrayLike) -> Matrix:
         """function(kernel, q) for a configuration or a batch, q converted and checked only if it needs to be."""
-        if not _ready1(q):
+        if not ready1(q):
             (q,) = self._states(q, finite=False)
         try:
             return function(self._kernel, q)
@@ -437,50 +434,8 @@ class RobotModel:
             raise
 
     def _states(self, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[np.float64]]:
-        """q, q̇, q̈ as C-contiguous float64, checked: one shape (n,) or (N, n) and, if `finite`, no NaN or Inf."""
-        out = []
-        for name, a in zip(("q", "qd", "qdd"), arrays):
-            try:
-                x = np.ascontiguousarray(a, dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise StateError(f"{name} is not an array of numbers: {exc}") from None
-            if x.ndim not in (1, 2) or x.shape[-1] != self.dof:
-                raise StateError(f"{name} must have shape ({self.dof},) or (N, {self.dof}), got {x.shape}")
-            if out and x.shape != out[0].shape:
-                raise StateError(f"{name} has shape {x.shape} but q has {out[0].shape}")
-            if finite and not np.isfinite(x).all():
-                raise StateError(f"{name} contains NaN or Inf")
-            out.append(x)
-        return out
-
-
-_F64 = np.dtype(np.float64)
-
-
-def _ready1(q: object) -> bool:
-    """True when q can go to the kernels as it is: a C-contiguous float64 ndarray of 1 or 2 dimensions.
-
-    The kernels check the shape against the chain; what numba would otherwise compile a new version for is
-    checked here (the dtype test is by identity: an equal dtype that is another object only takes the slow path).
-    """
-    return type(q) is np.ndarray and q.dtype is _F64 and (q.ndim == 1 or q.ndim == 2) and q.flags.c_contiguous
-
-
-def _ready3(q: object, qd: object, qdd: object) -> bool:
-    """`_ready1` for all three, and one shape for all three."""
-    return (
-        type(q) is np.ndarray
-        and type(qd) is np.ndarray
-        and type(qdd) is np.ndarray
-        and q.dtype is _F64
-        and qd.dtype is _F64
-        and qdd.dtype is _F64
-        and (q.ndim == 1 or q.ndim == 2)
-        and q.shape == qd.shape == qdd.shape
-        and q.flags.c_contiguous
-        and qd.flags.c_contiguous
-        and qdd.flags.c_contiguous
-    )
+        """q, q̇, q̈ as C-contiguous float64, checked (states.checked)."""
+        return checked(self.dof, *arrays, finite=finite)
 
 
 __all__ = [

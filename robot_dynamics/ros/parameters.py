@@ -20,7 +20,7 @@ from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.pipeline import PipelineSettings
 from robot_dynamics.model import RobotModel
-from robot_dynamics.parts import Drives, checked_drives
+from robot_dynamics.drives import Drives, checked_drives
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."

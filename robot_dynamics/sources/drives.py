@@ -27,7 +27,7 @@ import yaml
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
-from robot_dynamics.parts import Drives, checked_drives
+from robot_dynamics.drives import Drives, checked_drives
 
 FIELDS = ("gear_ratio", "rotor_inertia", "armature", "viscous", "coulomb")
 _TOP = ("drives",)

@@ -1,0 +1,59 @@
+"""States going to the compiled kernels: the checks that name the offending array, and the fast test that a
+state can go as it is (the kernels check shapes and finiteness themselves)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robot_dynamics.errors import StateError
+
+
+def checked(dof: int, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[np.float64]]:
+    """q, q̇, q̈ as C-contiguous float64, checked: one shape (n,) or (N, n) and, if `finite`, no NaN or Inf."""
+    out = []
+    for name, a in zip(("q", "qd", "qdd"), arrays):
+        try:
+            x = np.ascontiguousarray(a, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise StateError(f"{name} is not an array of numbers: {exc}") from None
+        if x.ndim not in (1, 2) or x.shape[-1] != dof:
+            raise StateError(f"{name} must have shape ({dof},) or (N, {dof}), got {x.shape}")
+        if out and x.shape != out[0].shape:
+            raise StateError(f"{name} has shape {x.shape} but q has {out[0].shape}")
+        if finite and not np.isfinite(x).all():
+            raise StateError(f"{name} contains NaN or Inf")
+        out.append(x)
+    return out
+
+
+_F64 = np.dtype(np.float64)
+
+
+def ready1(q: object) -> bool:
+    """True when q can go to the kernels as it is: a C-contiguous float64 ndarray of 1 or 2 dimensions.
+
+    The kernels check the shape against the chain; what numba would otherwise compile a new version for is
+    checked here (the dtype test is by identity: an equal dtype that is another object only takes the slow path).
+    """
+    return type(q) is np.ndarray and q.dtype is _F64 and (q.ndim == 1 or q.ndim == 2) and q.flags.c_contiguous
+
+
+def ready3(q: object, qd: object, qdd: object) -> bool:
+    """`ready1` for all three, and one shape for all three."""
+    return (
+        type(q) is np.ndarray
+        and type(qd) is np.ndarray
+        and type(qdd) is np.ndarray
+        and q.dtype is _F64
+        and qd.dtype is _F64
+        and qdd.dtype is _F64
+        and (q.ndim == 1 or q.ndim == 2)
+        and q.shape == qd.shape == qdd.shape
+        and q.flags.c_contiguous
+        and qd.flags.c_contiguous
+        and qdd.flags.c_contiguous
+    )
+
+
+__all__ = ["checked", "ready1", "ready3"]
