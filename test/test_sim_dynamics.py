@@ -43,7 +43,9 @@ EXPORT, URDF = 1e-12, 1e-8  # relative to the largest torque
 
 def assert_same_dynamics(model: robot_dynamics.RobotModel, robot, rtol: float = EXPORT) -> None:
     samples = states(model.dof)
-    ours = np.array([model.inverse_dynamics(*s).total for s in samples])
+    # MuJoCo has the drives' armature (the export gives it) but not their motor friction: τ without that friction
+    armature = model.drives.reflected_armature
+    ours = np.array([(t := model.inverse_dynamics(*s)).total - t.drive + armature * s[2] for s in samples])
     theirs = np.array([robot.inverse(*s) for s in samples])
     scale = float(np.max(np.abs(ours)))
     assert scale > 1.0  # the states exercise every term
@@ -122,3 +124,18 @@ def test_a_urdf_mujoco_cannot_read_is_one_model_error(tmp_path: Path) -> None:
     bad.write_text("<robot name='x'><link name='a'/></robot")
     with pytest.raises(ModelError, match="not valid XML"):
         build_robot(model, bad)
+
+
+def test_a_model_with_mimic_joints_is_not_simulated(tmp_path: Path) -> None:
+    path = tmp_path / "twin.urdf"
+    path.write_text(
+        '<robot name="twin"><link name="a"/><link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" '
+        'ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link><link name="c"><inertial><mass value="1"/><inertia '
+        'ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link><joint name="j1" type="revolute">'
+        '<parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit effort="1" lower="-1" upper="1" velocity="1"/>'
+        '</joint><joint name="j2" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0.3 0 0"/>'
+        '<axis xyz="0 0 1"/><limit effort="1" lower="-1" upper="1" velocity="1"/><mimic joint="j1"/></joint></robot>'
+    )
+    model = robot_dynamics.load_model(path)
+    with pytest.raises(robot_dynamics.ModelError, match="the simulation takes a serial chain; this model has mimic"):
+        build_robot(model, path)

@@ -92,7 +92,8 @@ def export_mjcf(model: RobotModel, *, timestep: float = 1e-3) -> str:
     parent = ET.SubElement(root, "worldbody")
     previous_after = np.eye(4)
     last_after = np.eye(4)
-    for joint, body in zip(model.joints, model.bodies):
+    armature = model.drives.reflected_armature  # the drives' inertia (their friction is not simulated)
+    for joint, body, rotor in zip(model.joints, model.bodies, armature):
         element = ET.SubElement(parent, "body", name=body_name(joint.name))
         _place(element, previous_after @ joint.before)
         kind = "hinge" if joint.kind_name == "revolute" else "slide"
@@ -105,7 +106,7 @@ def export_mjcf(model: RobotModel, *, timestep: float = 1e-3) -> str:
             pos="0 0 0",
             limited="false",
             damping="0",
-            armature="0",
+            armature=repr(float(rotor)),
         )
         R, p = joint.after[:3, :3], joint.after[:3, 3]
         mass, com, inertia = body.mass, R @ body.com + p, R @ body.inertia @ R.T
