@@ -17,7 +17,11 @@ __version__ = "0.1.0"
 
 _WHERE = {
     "ModelError": "robot_dynamics.errors",
+    "ModelWarning": "robot_dynamics.errors",
     "StateError": "robot_dynamics.errors",
+    "Branch": "robot_dynamics.model",
+    "Drives": "robot_dynamics.model",
+    "Mimic": "robot_dynamics.model",
     "Friction": "robot_dynamics.model",
     "Joint": "robot_dynamics.model",
     "RigidBody": "robot_dynamics.model",
@@ -31,8 +35,8 @@ _WHERE = {
 __all__ = sorted(_WHERE)
 
 if TYPE_CHECKING:
-    from robot_dynamics.errors import ModelError, StateError
-    from robot_dynamics.model import Friction, Joint, RigidBody, RobotModel, Terms, Wrench
+    from robot_dynamics.errors import ModelError, ModelWarning, StateError
+    from robot_dynamics.model import Branch, Drives, Friction, Joint, Mimic, RigidBody, RobotModel, Terms, Wrench
     from robot_dynamics.sources import default_model_path, load_model
 
 

@@ -68,6 +68,8 @@ class NodeOptions:
     clamp: bool | None = None
     command_terms: tuple[str, ...] | None = None
     node: str = DEFAULT_NODE
+    strict_inertia: bool | None = None
+    drive_file: str | None = None
 
     def overrides(self) -> dict[str, Any]:
         """Parameter name → value for the flags that were given."""
@@ -82,6 +84,8 @@ class NodeOptions:
             ("publish_mass_matrix", self.mass_matrix),
             ("clamp_to_effort_limits", self.clamp),
             ("command_terms", self.command_terms),
+            ("strict_inertia", self.strict_inertia),
+            ("drive_file", self.drive_file),
         ):
             if value is not None:
                 out[name] = value
@@ -107,6 +111,7 @@ class NodeSetup:
     publish_mass_matrix: bool
     notes: tuple[str, ...] = ()
     parameters: dict[str, Any] = field(default_factory=dict)  # as given (for the QoS of further outputs)
+    warnings: tuple[str, ...] = ()  # the model's, as the node logs them at start-up
 
     def qos(self, topic: str) -> Any:
         """The offered QoS of the node's publisher on `topic` (resolved), for the bag's metadata."""
@@ -125,7 +130,8 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     for output in pipeline.outputs(config.publish_mass_matrix, live=False):
         name = resolve_topic(output.topic, options.node)
         topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given))
+    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given),
+                     pipeline.model.warnings)
 
 
 def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[str, Any], list[str]]:
@@ -146,7 +152,8 @@ def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[
     config = configure(given)
     if config.model_from_topic:
         raise ModelError("no model: give --model FILE, or model_file / robot_description in the --params file")
-    model = config.applied_to(load_configured_model(config))
+    loaded = load_configured_model(config)
+    model = config.applied_to(loaded)
     try:
         pipeline = FeedforwardPipeline(model, config.joints or (), config.settings())
     except ValueError as exc:
@@ -281,6 +288,8 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
     setup = node_setup(node)
     for note in setup.notes:
         print(f"note: {note}", file=sys.stderr)
+    for warning in setup.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     joint_names = list(setup.pipeline.joint_names)
     terms = [t.output.quantity for t in setup.topics if t.output.is_term]
     report = Report(topics=[t.name for t in setup.topics])
@@ -373,6 +382,8 @@ def run(args: Any) -> int:
         acceleration_source=args.acceleration_source, cutoff_hz=args.cutoff, mass_matrix=True if args.mass_matrix else None,
         clamp=False if args.no_clamp else None, node=fully_qualified(args.node),
         command_terms=tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None,
+        strict_inertia=True if getattr(args, "strict_inertia", False) else None,
+        drive_file=getattr(args, "drive_file", None),
     )
     options = ProcessOptions(
         bag=Path(args.bag), output=Path(args.output), topic=args.topic, storage=args.storage or "mcap",

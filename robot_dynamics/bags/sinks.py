@@ -103,7 +103,7 @@ class PlotData:
 
         stamps = np.concatenate(self.stamps)
         t = (stamps - stamps[0]) / 1e9
-        names = ("inertia", "coriolis", "gravity", "friction", "external")
+        names = ("inertia", "coriolis", "gravity", "friction", "external", "drive")
         terms = Terms(*(np.concatenate([getattr(x, f) for x in self.terms]) for f in names))
         measured = np.concatenate(self.measured)
         staged = StagedPath(path)

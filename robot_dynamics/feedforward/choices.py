@@ -17,4 +17,4 @@ class AccelerationSource(str, Enum):
     ZERO = "zero"
 
 
-TERMS = ("inertia", "coriolis", "gravity", "friction", "external")  # the terms of τ, in the order they are summed
+TERMS = ("inertia", "coriolis", "gravity", "friction", "external", "drive")  # the terms of τ, in the order summed

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from numpy.typing import ArrayLike
 
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, ModelWarning
 from robot_dynamics.model import RobotModel
 from robot_dynamics.sources.checks import short_name, usable
 
@@ -24,18 +25,23 @@ def load_model(
     base_link: str | None = None,
     tip_link: str | None = None,
     gravity: ArrayLike | None = None,
+    strict_inertia: bool = False,
+    drives: str | Path | None = None,
 ) -> RobotModel:
     """Load a model from a URDF file path, a URDF XML string, or a DH file (.yaml/.yml).
 
     `base_link`/`tip_link` choose a URDF chain (defaults: the root, and the single leaf if there is one);
     `gravity` (m/s², base frame) overrides the file's (URDF default (0, 0, −9.81)). A malformed file, or one whose
-    model cannot give a finite τ, is a ModelError with one line naming the file, the field and the problem.
+    model cannot give a finite τ, is a ModelError with one line naming the file, the field and the problem. A
+    physically invalid inertia loads with a ModelWarning naming the link, or is refused with `strict_inertia`.
+    `drives`: a drive file (sources/drives.py) whose joints' drives replace the model file's.
     """
     text = str(source)
     if text.lstrip("\ufeff \t\r\n").startswith("<"):
         from robot_dynamics.sources import urdf
 
-        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>")
+        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>",
+                                      strict_inertia=strict_inertia)
     else:
         path = Path(text)
         try:
@@ -50,11 +56,17 @@ def load_model(
                 raise ModelError(message, source=str(path))
             from robot_dynamics.sources import dh
 
-            model = dh.load_dh(path)
+            model = dh.load_dh(path, strict_inertia=strict_inertia)
         else:
             from robot_dynamics.sources import urdf
 
-            model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link)
+            model = urdf.load_urdf_file(path, base_link=base_link, tip_link=tip_link, strict_inertia=strict_inertia)
+    for text in model.warnings:
+        warnings.warn(text, ModelWarning, stacklevel=2)
     if gravity is not None:
         model = usable(model.with_gravity(gravity))  # a gravity of 1e308 could make τ overflow
+    if drives is not None:
+        from robot_dynamics.sources.drives import read_drive_file
+
+        model = usable(read_drive_file(drives, model))
     return model

@@ -16,6 +16,8 @@ The format (documented with an example in config/two_link_arm.yaml and the READM
         d: 0                        # metres (the offset, for a prismatic joint)
         theta: 0                    # radians (the offset, for a revolute joint)
         effort_limit: 50            # optional, N·m or N
+        drive: {gear_ratio: 62.6, rotor_inertia: 2.0e-4, viscous: 1.48e-3, coulomb: [0.395, 0.435]}
+                                    # optional: the joint's motor and gearbox (sources/drives.py has the fields)
         link:                       # the link this joint moves, in its DH frame
           mass: m1
           com: [-L1/2, 0, 0]
@@ -41,13 +43,14 @@ import numpy as np
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import Joint, RigidBody, RobotModel, inertia_tensor
 from robot_dynamics.sources.checks import numbers_checked, short_name, shown, sourced, usable
+from robot_dynamics.sources.drives import parse_drive, with_joint_drives
 from robot_dynamics.sources.expressions import FLOAT_MATH, Expr, evaluate
 from robot_dynamics.sources.yaml_file import load_yaml
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rot_x, rot_z, trans
 
 PRIMITIVES = ("cylinder", "rod", "box", "sphere", "point")
 _TOP_KEYS = {"name", "convention", "parameters", "gravity", "joints"}
-_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link"}
+_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "effort_limit", "link", "drive"}
 _LINK_KEYS = {"name", "mass", "com", "inertia", *PRIMITIVES}
 
 
@@ -75,6 +78,7 @@ class DHJoint:
     theta: Expr
     effort_limit: Expr | None
     link: DHLink
+    drive: Mapping[str, Any] | None = None  # the joint's drive as written (sources/drives.py)
 
 
 @dataclass(frozen=True)
@@ -202,6 +206,7 @@ def _parse_joint(data: Any, index: int, source: str) -> DHJoint:
         theta=j.get("theta", 0.0),
         effort_limit=j.get("effort_limit"),
         link=link,
+        drive=j.get("drive"),
     )
 
 
@@ -292,18 +297,21 @@ def joint_frames(
     return fixed @ rot_z(theta, xp=xp) @ trans(z=d, xp=xp), xp.eye(4)
 
 
-def build_model(description: DHDescription) -> RobotModel:
-    """Evaluate a DHDescription with floats into a RobotModel that gives a finite τ (ModelError naming the file)."""
+def build_model(description: DHDescription, *, strict_inertia: bool = False) -> RobotModel:
+    """Evaluate a DHDescription with floats into a RobotModel that gives a finite τ, with its drives if the file
+    gives any (ModelError naming the file)."""
     try:
         with numbers_checked(description.source):
-            return usable(_build(description))
+            return usable(_build(description, strict_inertia))
     except ModelError as exc:
         raise sourced(exc, description.source) from None
 
 
-def _build(description: DHDescription) -> RobotModel:
+def _build(description: DHDescription, strict_inertia: bool) -> RobotModel:
+    src = description.source
     names = evaluate_parameters(description)
     joints, bodies = [], []
+    drives: dict[str, dict[str, float]] = {}
     for index, row in enumerate(description.joints):
         where = f"joints[{index}] ({short_name(row.name)})"
         a, alpha, d, theta = (evaluate(getattr(row, k), names, f"{where}.{k}") for k in ("a", "alpha", "d", "theta"))
@@ -316,17 +324,21 @@ def _build(description: DHDescription) -> RobotModel:
         com = [evaluate(c, names, f"{where}.link.com") for c in row.link.com]
         inertia = inertia_tensor(link_inertia(row.link, mass, names, f"{where}.link"), f"{where}.link.inertia")
         bodies.append(RigidBody.of(mass, com, inertia))
+        if row.drive is not None:
+            drives[row.name] = parse_drive(row.drive, f"{where}.drive", lambda v, at: float(evaluate(v, names, at)))
     gravity = [evaluate(g, names, "gravity") for g in description.gravity]
-    return RobotModel(
+    model = RobotModel(
         joints,
         bodies,
         gravity=gravity,
         base_link="base",
         tip_link=description.joints[-1].link.name,
-        source=description.source,
+        source=src,
+        strict_inertia=strict_inertia,
     )
+    return with_joint_drives(model, drives, src) if drives else model
 
 
-def load_dh(path: str | Path) -> RobotModel:
-    """Read and evaluate a DH file."""
-    return build_model(read_dh(path))
+def load_dh(path: str | Path, *, strict_inertia: bool = False) -> RobotModel:
+    """Read and evaluate a DH file (its warnings: `model.warnings`, issued by load_model)."""
+    return build_model(read_dh(path), strict_inertia=strict_inertia)
