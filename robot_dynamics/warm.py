@@ -31,7 +31,7 @@ def warm_up() -> list[str]:
         z = np.zeros(shape)
         for m in (model, loaded):
             terms = m.inverse_dynamics(z, z, z)
-            fast.inverse_dynamics(m.kernel, z, z, z, out=np.zeros((6, *shape)))
+            fast.inverse_dynamics(m.kernel, z, z, z, out=np.zeros((fast.ROWS, *shape)))
         model.mass_matrix(z)
         model.tip_jacobian(z)
         model.tip_pose(z)

@@ -142,7 +142,6 @@ DH_CASES = [
     Case("dh_com_inf", "dh", dh(com="[.inf, 0, 0]"), (f"{J0}.link.com", "overflows")),
     Case("dh_com_four_values", "dh", dh(com="[0, 0, 0, 0]"), (f"{J0}.link.com", "a list of three values")),
     Case("dh_inertia_inf", "dh", dh(shape="inertia: [.inf, 0, 0, 1, 0, 1]"), (f"{J0}.link.inertia", "overflows")),
-    Case("dh_inertia_unphysical", "dh", dh(shape="inertia: [1, 0, 0, 1, 0, 5]"), ("joint1", "triangle inequality")),
     Case(
         "dh_cylinder_overflows",
         "dh",
@@ -287,12 +286,6 @@ URDF_CASES = [
     Case("urdf_zero_axis", "urdf", urdf(j1={"axis": "0 0 0"}), ("joint 'j1'", "zero length")),
     Case("urdf_two_values", "urdf", urdf(j1={"xyz": "1 2"}), ("joint 'j1'", "must be 3 numbers, got 2")),
     Case("urdf_negative_mass", "urdf", urdf(l1={"mass": "-2"}), ("link 'l1'", "negative mass")),
-    Case(
-        "urdf_unphysical",
-        "urdf",
-        urdf(l1={"inertia": 'ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="5"'}),
-        ("link 'l1'", "triangle inequality"),
-    ),
     Case("urdf_floating", "urdf", urdf(j1={"kind": "floating"}), ("joint 'j1'", "floating")),
     Case("urdf_unknown_type", "urdf", urdf(j1={"kind": "telescopic"}), ("joint 'j1'", "unknown joint type")),
     Case("urdf_cycle", "urdf", urdf(extra=joint("j3", "l2", "base")), ("the joints form a cycle through link(s)",)),

@@ -54,7 +54,7 @@ def test_the_nodes_help_lists_parameters_with_defaults_and_topics_and_loads_noth
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert out.strip().splitlines()[-1] == "[]"
-    for needle in ("command_terms = ['inertia', 'coriolis', 'gravity', 'friction', 'external']",
+    for needle in ("command_terms = ['inertia', 'coriolis', 'gravity', 'friction', 'external', 'drive']",
                    "input_timeout = 0.0", "timeout_policy = 'gravity'  [string, runtime; hold | gravity | zero | stop]",
                    "joint_trajectory (input)", "~/joint_trajectory  [trajectory_msgs/msg/JointTrajectory",
                    "effort_commands  [std_msgs/msg/Float64MultiArray"):
