@@ -15,6 +15,16 @@ import time
 import numpy as np
 
 
+MIMIC_URDF = """<robot name="warm">
+  <link name="base"/>
+  <link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>
+    <mimic joint="j1" multiplier="2" offset="0.1"/></joint>
+</robot>"""
+
+
 def warm_up() -> list[str]:
     """Call each compiled kernel with the argument types of its real callers; the names of what was compiled."""
     from robot_dynamics.cdr.decode import decode_jointstates
@@ -39,11 +49,17 @@ def warm_up() -> list[str]:
     d = Differentiator(1.0, n)
     d.update_one(0, np.zeros(n))
     d.update(np.arange(1, 4, dtype=np.int64), np.zeros((3, n)))
+    mimic = load_model(MIMIC_URDF)  # the tree kernels: a chain with a mimic joint takes them
+    z = np.zeros(mimic.dof)
+    mimic.inverse_dynamics(z, z, z)
+    mimic.inverse_dynamics(np.zeros((4, mimic.dof)), np.zeros((4, mimic.dof)), np.zeros((4, mimic.dof)))
+    mimic.mass_matrix(z)
     for count in (2, 3):  # (N, size) rows compared as 32-bit words, and as bytes when the size is not a multiple of 4
         names = ["a"] * count
         rows = jointstates(np.arange(4), names, position=np.zeros((4, count)), velocity=np.zeros((4, count))).rows()
         decode_jointstates([r.tobytes() for r in rows] + [rows[0].tobytes()[:-1] + b"\x01"])
-    return ["inverse_dynamics", "mass_matrix", "tip_jacobian", "tip_pose", "differentiator", "cdr decoder"]
+    return ["inverse_dynamics", "mass_matrix", "tip_jacobian", "tip_pose", "the tree kernels", "differentiator",
+            "cdr decoder"]
 
 
 def main() -> int:
