@@ -12,8 +12,9 @@ from setuptools.command.install import install
 
 PACKAGE = "robot_dynamics"
 # One version, in robot_dynamics/__init__.py (package.xml states it too; a test checks that they agree).
-VERSION = re.search(r'^__version__ = "([^"]+)"', Path(__file__).with_name(PACKAGE).joinpath("__init__.py").read_text(),
-                    re.M).group(1)
+VERSION = re.search(
+    r'^__version__ = "([^"]+)"', Path(__file__).with_name(PACKAGE).joinpath("__init__.py").read_text(), re.M
+).group(1)
 # The bag writer's bulk paths are checked against this rosbags release; any other one works, message by message.
 ROSBAGS = "rosbags==0.11.9"
 
@@ -34,6 +35,7 @@ class DevelopAndWarm(develop):  # colcon build --symlink-install
     def run(self) -> None:
         super().run()
         warm_numba_cache(self.install_dir)
+
 
 setup(
     name=PACKAGE,

@@ -28,9 +28,9 @@ import platform
 import random
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from machine import cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
@@ -413,7 +413,7 @@ def main() -> None:
         for n in sizes:
             Q = states(n, 2000, 4)
             kernel = synth[n].model.kernel
-            times = interleaved({"batch": lambda: fast.inverse_dynamics(kernel, *Q)}, 5, 3)["batch"]
+            times = interleaved({"batch": lambda: fast.inverse_dynamics(kernel, *Q)}, 5, 3)["batch"]  # noqa: B023 - called in this iteration
             per_sample.append(float(np.median(times)) / 2000)
     finally:
         numba.set_num_threads(threads)

@@ -34,8 +34,9 @@ import platform
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from machine import PANDA_URDF, cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
@@ -162,9 +163,11 @@ class UnreducedAlgebra(TrigAlgebra):
 def distinct(D: list[list[Any]], h: list[list[list[Any]]], C: list[Any]) -> list[Any]:
     """D_ic (c ≥ i), h_icd (c ≤ d) and C_i, in that order."""
     n = len(C)
-    return [D[i][c] for i in range(n) for c in range(i, n)] + [
-        h[i][c][d] for i in range(n) for c in range(n) for d in range(c, n)
-    ] + list(C)
+    return (
+        [D[i][c] for i in range(n) for c in range(i, n)]
+        + [h[i][c][d] for i in range(n) for c in range(n) for d in range(c, n)]
+        + list(C)
+    )
 
 
 def reduced_at_the_end(chain: SymbolicChain) -> list[PolyElement]:
@@ -267,9 +270,10 @@ def recombination_rows(alg: TrigAlgebra, coefficients: list[PolyElement], repeat
     rows = [("angle sums: hand-written (to_expr)", t_ours, "1", f"{n} coefficients")]
     for name, simplify in (("fu.TR10i", TR10i), ("trigsimp", sympy.trigsimp)):
         clear_cache()
-        theirs, t_theirs = within_budget(budget, polys, lambda p: simplify(alg.to_expr(p, combine=False)))
+        theirs, t_theirs = within_budget(budget, polys, lambda p: simplify(alg.to_expr(p, combine=False)))  # noqa: B023 - called in this iteration
         k = len(theirs)
-        t_same, _ = best(repeat, lambda: [alg.to_expr(p) for p in polys[: max(k, 1)]])  # ours on the same ones
+        # ours on the same ones; the lambda is called in this iteration
+        t_same, _ = best(repeat, lambda: [alg.to_expr(p) for p in polys[: max(k, 1)]])  # noqa: B023
         if k == 0:
             rows.append((name, t_theirs, f">{t_theirs / t_same:.0f}", f"not one coefficient in {budget:g} s"))
             continue
@@ -315,8 +319,8 @@ def main() -> int:
     for label, work, model in cases(args.large):
         repeat = 1 if "Panda" in label else args.repeat
         t_derive, form = best(repeat, work)
-        t_python, _ = best(repeat, lambda: render(form, "python"))
-        t_c, _ = best(repeat, lambda: render(form, "c"))
+        t_python, _ = best(repeat, lambda: render(form, "python"))  # noqa: B023 - called in this iteration
+        t_c, _ = best(repeat, lambda: render(form, "c"))  # noqa: B023 - called in this iteration
         times = f"{t_derive:8.2f}s {t_python:8.2f}s {t_c:8.2f}s"
         print(f"{label:<48} {times} {term_count(form):7d} {agrees(model, form):10.1e}", flush=True)
     compare_with_sympy(args.repeat, args.budget, args.large)

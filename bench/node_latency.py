@@ -78,9 +78,16 @@ def trajectory_samples(count: int, rate: float) -> tuple[list[str], np.ndarray, 
     from robot_dynamics.trajectory import SineTrajectory
 
     base = SineTrajectory.default(7)
-    traj = SineTrajectory(base.centre, 0.6 * base.amplitude, base.frequency + 0.013 * np.sqrt(np.arange(7.0)), base.phase)
+    traj = SineTrajectory(
+        base.centre, 0.6 * base.amplitude, base.frequency + 0.013 * np.sqrt(np.arange(7.0)), base.phase
+    )
     q, qd, qdd = traj.at(np.arange(count) / rate)
-    return [f"panda_joint{k}" for k in range(1, 8)], np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd)
+    return (
+        [f"panda_joint{k}" for k in range(1, 8)],
+        np.ascontiguousarray(q),
+        np.ascontiguousarray(qd),
+        np.ascontiguousarray(qdd),
+    )
 
 
 def node_parameters() -> dict[str, Any]:
@@ -101,8 +108,9 @@ def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
     from robot_dynamics.ros.parameters import configure
 
     config = configure(node_parameters())
-    pipeline = FeedforwardPipeline(config.applied_to(load_configured_model(config)), config.joints or (),
-                                   config.settings())
+    pipeline = FeedforwardPipeline(
+        config.applied_to(load_configured_model(config)), config.joints or (), config.settings()
+    )
     table = {}
     for k in range(count):
         ev = pipeline.evaluate_one(JointStateValues(k, "", tuple(names), q[k], qd[k], qdd[k]))
@@ -114,7 +122,9 @@ def qos(reliability: str, depth: int) -> Any:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     policy = ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=policy, durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=policy, durability=DurabilityPolicy.VOLATILE
+    )
 
 
 def init_rclpy() -> Any:
@@ -231,8 +241,12 @@ def make_receiver_executor(kind: str) -> Any:
 
 # What the listener subscribes to: every output of the node but effort_commands (which the receiver takes).
 TERM_OUTPUTS = {
-    "torques": "sensor_msgs/msg/JointState", "inertia": "sensor_msgs/msg/JointState", "coriolis": "sensor_msgs/msg/JointState",
-    "gravity": "sensor_msgs/msg/JointState", "friction": "sensor_msgs/msg/JointState", "external": "sensor_msgs/msg/JointState",
+    "torques": "sensor_msgs/msg/JointState",
+    "inertia": "sensor_msgs/msg/JointState",
+    "coriolis": "sensor_msgs/msg/JointState",
+    "gravity": "sensor_msgs/msg/JointState",
+    "friction": "sensor_msgs/msg/JointState",
+    "external": "sensor_msgs/msg/JointState",
     "mass_matrix": "std_msgs/msg/Float64MultiArray",
 }
 
@@ -260,7 +274,9 @@ def role_listener(args: argparse.Namespace) -> int:
             node.create_subscription(JointState, topic, counter("terms"), qos(args.reliability, args.depth), raw=True)
     for topic, kind in TERM_OUTPUTS.items() if args.listen == "topics" else ():
         msg_type = Float64MultiArray if kind.startswith("std_msgs") else JointState
-        node.create_subscription(msg_type, f"/inverse_dynamics/{topic}", counter(topic), qos(args.reliability, args.depth), raw=True)
+        node.create_subscription(
+            msg_type, f"/inverse_dynamics/{topic}", counter(topic), qos(args.reliability, args.depth), raw=True
+        )
     executor = make_receiver_executor(args.receiver_executor)
     executor.add_node(node)
     print("ready", flush=True)
@@ -281,7 +297,11 @@ def role_relay(args: argparse.Namespace) -> int:
     rclpy.init()  # rclpy's own SIGINT/SIGTERM handling: the plain minimal node
     node = rclpy.create_node("relay")
     pub = node.create_publisher(Float64MultiArray, "effort_commands", qos(args.reliability, args.depth))
-    copy = node.create_publisher(JointState, "/relay/terms", qos(args.reliability, args.depth)) if args.listen == "terms" else None
+    copy = (
+        node.create_publisher(JointState, "/relay/terms", qos(args.reliability, args.depth))
+        if args.listen == "terms"
+        else None
+    )
 
     def relay(msg: JointState) -> None:
         out = Float64MultiArray()
@@ -329,9 +349,26 @@ class RunResult:
 
 
 def role_command(role: str, args: argparse.Namespace, output: Path, kind: str = "") -> list[str]:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--role", role, "--output", str(output), "--count", str(args.count),
-           "--rate", str(args.rate), "--reliability", args.reliability, "--depth", str(args.depth),
-           "--receiver-executor", args.receiver_executor, "--relay-executor", args.relay_executor]
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--role",
+        role,
+        "--output",
+        str(output),
+        "--count",
+        str(args.count),
+        "--rate",
+        str(args.rate),
+        "--reliability",
+        args.reliability,
+        "--depth",
+        str(args.depth),
+        "--receiver-executor",
+        args.receiver_executor,
+        "--relay-executor",
+        args.relay_executor,
+    ]
     if args.listen:
         cmd += ["--listen-terms", args.listen]
     return cmd + (["--kind", kind] if kind else [])
@@ -344,7 +381,9 @@ def wait_for_line(process: ManagedProcess, word: str, timeout: float) -> str:
             if line.startswith(word):
                 return line
         if not process.running():
-            raise RuntimeError(f"{process.args[3] if len(process.args) > 3 else process.args}: exited:\n{process.output()[-3000:]}")
+            raise RuntimeError(
+                f"{process.args[3] if len(process.args) > 3 else process.args}: exited:\n{process.output()[-3000:]}"
+            )
         time.sleep(0.02)
     raise RuntimeError(f"no '{word}' within {timeout:g} s:\n{process.output()[-3000:]}")
 
@@ -375,9 +414,17 @@ def node_ros_args(args: argparse.Namespace) -> list[str]:
 
 def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], work: Path) -> RunResult:
     tag = f"{kind}{i}"
-    receiver = ManagedProcess(role_command("receiver", args, work / f"{tag}_received.npz", kind), env, work / f"{tag}_receiver.log")
-    listener = ManagedProcess(role_command("listener", args, work / "unused"), env, work / f"{tag}_listener.log") if args.listen else None
-    publisher = ManagedProcess(role_command("publisher", args, work / f"{tag}_stamps.npy"), env, work / f"{tag}_publisher.log")
+    receiver = ManagedProcess(
+        role_command("receiver", args, work / f"{tag}_received.npz", kind), env, work / f"{tag}_receiver.log"
+    )
+    listener = (
+        ManagedProcess(role_command("listener", args, work / "unused"), env, work / f"{tag}_listener.log")
+        if args.listen
+        else None
+    )
+    publisher = ManagedProcess(
+        role_command("publisher", args, work / f"{tag}_stamps.npy"), env, work / f"{tag}_publisher.log"
+    )
     if kind == "node":
         under_test = node_process(node_ros_args(args), env, work / f"{tag}_node.log")
     else:
@@ -431,10 +478,22 @@ def one_run(kind: str, i: int, args: argparse.Namespace, env: dict[str, str], wo
     received = int(seen[window].sum())
     pct = np.percentile(lat, [50, 99]) if len(lat) else [float("nan")] * 2
     return RunResult(
-        kind=kind, index=i, sent=sent, received=received, lost=sent - received, unmatched=int(rec["unmatched"]),
-        p50_ms=float(pct[0]), p99_ms=float(pct[1]), max_ms=float(np.max(lat)) if len(lat) else float("nan"),
-        first_output_s=float(first_output_s), ready_s=ready_s, publish_rate_hz=args.count / publish_seconds, stop_s=stop_s,
-        others_cpu=others_cpu, cpu_us_per_input=(own1 - own0) / sent * 1e6, exit_code=code,
+        kind=kind,
+        index=i,
+        sent=sent,
+        received=received,
+        lost=sent - received,
+        unmatched=int(rec["unmatched"]),
+        p50_ms=float(pct[0]),
+        p99_ms=float(pct[1]),
+        max_ms=float(np.max(lat)) if len(lat) else float("nan"),
+        first_output_s=float(first_output_s),
+        ready_s=ready_s,
+        publish_rate_hz=args.count / publish_seconds,
+        stop_s=stop_s,
+        others_cpu=others_cpu,
+        cpu_us_per_input=(own1 - own0) / sent * 1e6,
+        exit_code=code,
         term_messages_per_input=listened(listener) / args.count,
     )
 
@@ -445,7 +504,7 @@ def listened(listener: ManagedProcess | None) -> int:
         return 0
     for line in listener.output().splitlines():
         if line.startswith("counts "):
-            return sum(json.loads(line[len("counts "):]).values())
+            return sum(json.loads(line[len("counts ") :]).values())
     raise RuntimeError(f"the listener reported no counts:\n{listener.output()[-2000:]}")
 
 
@@ -466,7 +525,10 @@ def cpu_seconds(pids: list[int]) -> tuple[float, float, float]:
 
 def machine() -> str:
     cpu = cpu_model()
-    return f"{cpu or platform.processor()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    return (
+        f"{cpu or platform.processor()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}"
+    )
 
 
 def orchestrate(args: argparse.Namespace) -> int:
@@ -476,34 +538,57 @@ def orchestrate(args: argparse.Namespace) -> int:
         assert lease.domain_id is not None
         env = ros_environment(lease.domain_id, work / "ros_log", fast_discovery=args.fast_discovery)
         print(f"machine: {machine()}")
-        print(f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after {args.warmup:g} s of warm-up; "
-              f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; relay executor: {args.relay_executor}; "
-              f"term topics {'taken by a listener' if args.listen else 'without subscribers'} (terms_decimation {args.terms_decimation}); receiver: {args.receiver_executor} executor; ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
-              f"DDS participant announcements every {'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}")
-        print(f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} {'first out s':>11} "
-              f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}")
+        print(
+            f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after "
+            f"{args.warmup:g} s of warm-up; "
+            f"QoS {args.reliability}, depth {args.depth}; node executor: {args.executor}; "
+            f"relay executor: {args.relay_executor}; "
+            f"term topics {'taken by a listener' if args.listen else 'without subscribers'} "
+            f"(terms_decimation {args.terms_decimation}); receiver: {args.receiver_executor} executor; "
+            f"ROS_DOMAIN_ID {lease.domain_id}, localhost only; "
+            f"DDS participant announcements every "
+            f"{'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}"
+        )
+        print(
+            f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} "
+            f"{'first out s':>11} "
+            f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}"
+        )
         for i in range(args.runs):
             for kind in ("node", "relay"):
                 r = one_run(kind, i, args, env, work)
                 results.append(r)
-                print(f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
-                      f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} {r.exit_code!s:>4} {r.others_cpu:10.2f} "
-                      f"{r.cpu_us_per_input:12.0f} {r.term_messages_per_input:11.2f}", flush=True)
+                print(
+                    f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
+                    f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} "
+                    f"{r.exit_code!s:>4} {r.others_cpu:10.2f} "
+                    f"{r.cpu_us_per_input:12.0f} {r.term_messages_per_input:11.2f}",
+                    flush=True,
+                )
     node = [r for r in results if r.kind == "node"]
     relay = [r for r in results if r.kind == "relay"]
     p50_ratios = [n.p50_ms / r.p50_ms for n, r in zip(node, relay)]
     p99_ratios = [n.p99_ms / r.p99_ms for n, r in zip(node, relay)]
     med = statistics.median
-    print(f"median node/relay ratio (pairs of alternating runs): p50 {med(p50_ratios):.2f}  p99 {med(p99_ratios):.2f}"
-          f"   [per pair p50 {', '.join(f'{x:.2f}' for x in p50_ratios)}; p99 {', '.join(f'{x:.2f}' for x in p99_ratios)}]")
-    print(f"medians: node p50 {med(r.p50_ms for r in node):.3f} ms, p99 {med(r.p99_ms for r in node):.3f} ms; "
-          f"relay p50 {med(r.p50_ms for r in relay):.3f} ms, p99 {med(r.p99_ms for r in relay):.3f} ms")
-    print(f"lost: node {sum(r.lost for r in node)} of {sum(r.sent for r in node)}, relay {sum(r.lost for r in relay)} of "
-          f"{sum(r.sent for r in relay)}; CPU per input: node {med(r.cpu_us_per_input for r in node):.0f} µs, relay "
-          f"{med(r.cpu_us_per_input for r in relay):.0f} µs (medians)")
-    print(f"start: node to ready (its own start-up) {', '.join(f'{r.ready_s:.2f}' for r in node)} s; to first output "
-          f"{', '.join(f'{r.first_output_s:.2f}' for r in node)} s; relay to first output "
-          f"{', '.join(f'{r.first_output_s:.2f}' for r in relay)} s (beyond start-up: DDS discovery, the same for both)")
+    print(
+        f"median node/relay ratio (pairs of alternating runs): p50 {med(p50_ratios):.2f}  p99 {med(p99_ratios):.2f}"
+        f"   [per pair p50 {', '.join(f'{x:.2f}' for x in p50_ratios)}; "
+        f"p99 {', '.join(f'{x:.2f}' for x in p99_ratios)}]"
+    )
+    print(
+        f"medians: node p50 {med(r.p50_ms for r in node):.3f} ms, p99 {med(r.p99_ms for r in node):.3f} ms; "
+        f"relay p50 {med(r.p50_ms for r in relay):.3f} ms, p99 {med(r.p99_ms for r in relay):.3f} ms"
+    )
+    print(
+        f"lost: node {sum(r.lost for r in node)} of {sum(r.sent for r in node)}, relay {sum(r.lost for r in relay)} of "
+        f"{sum(r.sent for r in relay)}; CPU per input: node {med(r.cpu_us_per_input for r in node):.0f} µs, relay "
+        f"{med(r.cpu_us_per_input for r in relay):.0f} µs (medians)"
+    )
+    print(
+        f"start: node to ready (its own start-up) {', '.join(f'{r.ready_s:.2f}' for r in node)} s; to first output "
+        f"{', '.join(f'{r.first_output_s:.2f}' for r in node)} s; relay to first output "
+        f"{', '.join(f'{r.first_output_s:.2f}' for r in relay)} s (beyond start-up: DDS discovery, the same for both)"
+    )
     verdict = {
         "p50 ratio <= 1.2": med(p50_ratios) <= 1.2,
         "p99 ratio <= 1.2": med(p99_ratios) <= 1.2,
@@ -514,7 +599,9 @@ def orchestrate(args: argparse.Namespace) -> int:
     }
     print("targets: " + "; ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in verdict.items()))
     if args.json:
-        Path(args.json).write_text(json.dumps({"machine": machine(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2))
+        Path(args.json).write_text(
+            json.dumps({"machine": machine(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2)
+        )
     print(f"logs: {work}")
     return 0
 
@@ -529,8 +616,9 @@ def compare_decoders(count: int = 20000, repeats: int = 5) -> int:
     from robot_dynamics.ros.messages import deserialized_values, joint_state_from_arrays
 
     names, q, qd, qdd = trajectory_samples(count, 1000.0)
-    raws = [bytes(serialize_message(joint_state_from_arrays(names, q[k], qd[k], qdd[k], stamp_ns=k)))
-            for k in range(count)]
+    raws = [
+        bytes(serialize_message(joint_state_from_arrays(names, q[k], qd[k], qdd[k], stamp_ns=k))) for k in range(count)
+    ]
     reader = JointStateReader()
 
     def best(decode: Any) -> float:
@@ -543,41 +631,80 @@ def compare_decoders(count: int = 20000, repeats: int = 5) -> int:
         return min(times)
 
     ours, theirs = best(reader.read), best(deserialized_values)
-    print(f"input decoding alone, {count} Panda JointStates, best of {repeats}: CDR reader {ours:.2f} µs/msg, "
-          f"rclpy deserializer + arrays {theirs:.2f} µs/msg; ratio {ours / theirs:.2f} "
-          f"(saves {theirs - ours:.1f} µs per input)")
+    print(
+        f"input decoding alone, {count} Panda JointStates, best of {repeats}: CDR reader {ours:.2f} µs/msg, "
+        f"rclpy deserializer + arrays {theirs:.2f} µs/msg; ratio {ours / theirs:.2f} "
+        f"(saves {theirs - ours:.1f} µs per input)"
+    )
     return 0
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--runs", type=int, default=3, help="node runs (and as many relay runs), alternating (default 3)")
     p.add_argument("--duration", type=float, default=20.0, help="measured seconds per run (default 20)")
-    p.add_argument("--warmup", type=float, default=6.0, help="seconds published before the measured window, the node starting at once: "
-                   "more than the 1-4 s that start-up and DDS discovery take here (default 6)")
+    p.add_argument(
+        "--warmup",
+        type=float,
+        default=6.0,
+        help="seconds published before the measured window, the node starting at once: "
+        "more than the 1-4 s that start-up and DDS discovery take here (default 6)",
+    )
     p.add_argument("--rate", type=float, default=1000.0, help="input rate, Hz (default 1000)")
     p.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
     p.add_argument("--depth", type=int, default=100, help="history depth of every endpoint (default 100)")
-    p.add_argument("--executor", choices=("events", "single_threaded"), default="events", help="the node's executor (default events)")
-    p.add_argument("--receiver-executor", choices=("single_threaded", "events"), default="events",
-                   help="the receiver's executor (the measuring instrument; default events: less overhead of its own)")
-    p.add_argument("--relay-executor", choices=("single_threaded", "events"), default="events",
-                   help="the relay's executor (default events: the node's own EventsExecutor in a spin_once loop, the "
-                   "fastest bare relay rclpy allows here; single_threaded: rclpy's default executor with spin())")
-    p.add_argument("--fast-discovery", action="store_true",
-                   help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)")
-    p.add_argument("--listen-terms", dest="listen", nargs="?", const="terms", default="", choices=("terms", "topics"),
-                   help="add a listener process that takes every term at every input, as bytes: `terms` (the default "
-                   "when given) through the node's ~/terms topic, the one the README recommends — and in relay runs the "
-                   "relay republishes its input on /relay/terms for it, so both do the same I/O —; `topics` through the "
-                   "seven per-term topics (torques, five terms, mass matrix), as `ros2 bag record` would. Without it "
-                   "(the default, the issue's three processes) the term topics cost the node nothing")
-    p.add_argument("--terms-decimation", type=int, default=1,
-                   help="the node's terms_decimation: term topics for every n-th input (default 1: every input)")
+    p.add_argument(
+        "--executor",
+        choices=("events", "single_threaded"),
+        default="events",
+        help="the node's executor (default events)",
+    )
+    p.add_argument(
+        "--receiver-executor",
+        choices=("single_threaded", "events"),
+        default="events",
+        help="the receiver's executor (the measuring instrument; default events: less overhead of its own)",
+    )
+    p.add_argument(
+        "--relay-executor",
+        choices=("single_threaded", "events"),
+        default="events",
+        help="the relay's executor (default events: the node's own EventsExecutor in a spin_once loop, the "
+        "fastest bare relay rclpy allows here; single_threaded: rclpy's default executor with spin())",
+    )
+    p.add_argument(
+        "--fast-discovery",
+        action="store_true",
+        help="Fast DDS participant announcements every 0.2 s instead of 3 s, for every process (an XML profile)",
+    )
+    p.add_argument(
+        "--listen-terms",
+        dest="listen",
+        nargs="?",
+        const="terms",
+        default="",
+        choices=("terms", "topics"),
+        help="add a listener process that takes every term at every input, as bytes: `terms` (the default "
+        "when given) through the node's ~/terms topic, the one the README recommends — and in relay runs the "
+        "relay republishes its input on /relay/terms for it, so both do the same I/O —; `topics` through the "
+        "seven per-term topics (torques, five terms, mass matrix), as `ros2 bag record` would. Without it "
+        "(the default, the issue's three processes) the term topics cost the node nothing",
+    )
+    p.add_argument(
+        "--terms-decimation",
+        type=int,
+        default=1,
+        help="the node's terms_decimation: term topics for every n-th input (default 1: every input)",
+    )
     p.add_argument("--quick", action="store_true", help="1 + 1 runs of 5 s")
     p.add_argument("--json", default="", help="also write the results here")
-    p.add_argument("--decoders", action="store_true",
-                   help="only time the node's input decoding alone: its CDR reader against rclpy's deserializer")
+    p.add_argument(
+        "--decoders",
+        action="store_true",
+        help="only time the node's input decoding alone: its CDR reader against rclpy's deserializer",
+    )
     # internal: the roles this script runs as subprocesses
     p.add_argument("--role", choices=("publisher", "receiver", "relay", "listener"), help=argparse.SUPPRESS)
     p.add_argument("--kind", choices=("node", "relay"), help=argparse.SUPPRESS)
@@ -589,7 +716,9 @@ def main() -> int:
     if args.decoders:
         return compare_decoders()
     if args.role:
-        return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay, "listener": role_listener}[args.role](args)
+        return {"publisher": role_publisher, "receiver": role_receiver, "relay": role_relay, "listener": role_listener}[
+            args.role
+        ](args)
     args.warmup_count = int(round(args.warmup * args.rate))
     args.count = args.warmup_count + int(round(args.duration * args.rate))
     return orchestrate(args)

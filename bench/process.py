@@ -97,22 +97,51 @@ def bench_storage(work: Path, storage: str, messages: int, repeat: int, node: No
     read, proc = statistics.median(reads), statistics.median(procs)
     # The load on a shared machine drifts: the ratio is the median of each back-to-back pair's ratio.
     rate, ratio = messages / proc, statistics.median(p / r for p, r in zip(procs, reads))
-    print(f"[{storage}] read + decode only : {read:6.3f} s  ({messages / read:,.0f} msg/s)   runs: {', '.join(f'{x:.3f}' for x in reads)}")
-    print(f"[{storage}] process            : {proc:6.3f} s  ({rate:,.0f} msg/s)   runs: {', '.join(f'{x:.3f}' for x in procs)}  [writer: {writer}]")
+    print(
+        f"[{storage}] read + decode only : {read:6.3f} s  ({messages / read:,.0f} msg/s)   "
+        f"runs: {', '.join(f'{x:.3f}' for x in reads)}"
+    )
+    print(
+        f"[{storage}] process            : {proc:6.3f} s  ({rate:,.0f} msg/s)   "
+        f"runs: {', '.join(f'{x:.3f}' for x in procs)}  [writer: {writer}]"
+    )
     ok_rate, ok_ratio = rate >= TARGET_RATE, ratio <= TARGET_RATIO
-    print(f"[{storage}] process / read     : {ratio:6.2f}x (median of the pairs)   targets: ≥ {TARGET_RATE:,.0f} msg/s {'met' if ok_rate else 'MISSED'}, "
-          f"≤ {TARGET_RATIO}x {'met' if ok_ratio else 'MISSED'}")
+    print(
+        f"[{storage}] process / read     : {ratio:6.2f}x (median of the pairs)   "
+        f"targets: ≥ {TARGET_RATE:,.0f} msg/s {'met' if ok_rate else 'MISSED'}, "
+        f"≤ {TARGET_RATIO}x {'met' if ok_ratio else 'MISSED'}"
+    )
     if storage == "sqlite3":  # for comparison: the output in sqlite3 too (each message one INSERT into an index)
         seconds, writer = time_process(bag, work / "output_sqlite3_sqlite3", node, "sqlite3")
-        print(f"[{storage}] process, -s sqlite3 output: {seconds:6.3f} s  ({messages / seconds:,.0f} msg/s, one run)  [writer: {writer}]")
+        print(
+            f"[{storage}] process, -s sqlite3 output: {seconds:6.3f} s  "
+            f"({messages / seconds:,.0f} msg/s, one run)  [writer: {writer}]"
+        )
     return ok_rate and ok_ratio
 
 
 def time_command_line(work: Path, storage: str, panda: Path) -> None:
     bag, out = work / f"input_{storage}", work / f"cli_{storage}"
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "robot_dynamics", "process", str(bag), "--model", str(panda), "--tip-link", "panda_hand",
-                    "-o", str(out), "--no-progress"], check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "robot_dynamics",
+            "process",
+            str(bag),
+            "--model",
+            str(panda),
+            "--tip-link",
+            "panda_hand",
+            "-o",
+            str(out),
+            "--no-progress",
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        cwd=ROOT,
+    )
     print(f"[{storage}] `robot-dynamics process` command, start-up included: {time.perf_counter() - t0:.2f} s")
 
 
@@ -127,10 +156,15 @@ def main() -> int:
 
     panda = panda_urdf()
     node = NodeOptions(model=str(panda), tip_link="panda_hand")
-    print(f"bench/process.py: {args.messages} JointStates of the 7-DoF Panda (panda_hand tip), acceleration_source message, "
-          f"clamping on; output: effort_commands, torques, inertia, coriolis, gravity")
-    print(f"machine: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}, "
-          f"numpy {np.__version__}, numba {numba.__version__} ({numba.get_num_threads()} threads)")
+    print(
+        f"bench/process.py: {args.messages} JointStates of the 7-DoF Panda (panda_hand tip), "
+        "acceleration_source message, "
+        f"clamping on; output: effort_commands, torques, inertia, coriolis, gravity"
+    )
+    print(
+        f"machine: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}, "
+        f"numpy {np.__version__}, numba {numba.__version__} ({numba.get_num_threads()} threads)"
+    )
     storages = ("mcap", "sqlite3") if args.storage == "both" else (args.storage,)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_process_"))
     work.mkdir(parents=True, exist_ok=True)

@@ -1,20 +1,23 @@
 """Launch the inverse_dynamics node: a params file, the model, and the two remappings a controller setup needs.
 
     ros2 launch robot_dynamics inverse_dynamics.launch.py
-    ros2 launch robot_dynamics inverse_dynamics.launch.py params_file:=$(ros2 pkg prefix robot_dynamics)/share/robot_dynamics/config/panda_node.yaml \
+    ros2 launch robot_dynamics inverse_dynamics.launch.py \
+        params_file:=$(ros2 pkg prefix robot_dynamics)/share/robot_dynamics/config/panda_node.yaml \
         joint_states:=/desired_joint_states effort_commands:=/effort_controller/commands
 
 The model arguments (model_file, robot_description, base_link, tip_link) and use_sim_time override the params
-file only when given: an empty argument leaves the file's value alone. With neither robot_description nor model_file anywhere, the node
-reads the model from the robot_description topic (robot_state_publisher's, transient local).
+file only when given: an empty argument leaves the file's value alone. With neither robot_description nor
+model_file anywhere, the node reads the model from the robot_description topic (robot_state_publisher's,
+transient local).
 """
 
-from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchContext, LaunchDescription
 
 MODEL_ARGUMENTS = ("model_file", "robot_description", "base_link", "tip_link")
 
@@ -57,11 +60,16 @@ def generate_launch_description() -> LaunchDescription:
             DeclareLaunchArgument("base_link", default_value="", description="URDF chain start"),
             DeclareLaunchArgument("tip_link", default_value="", description="URDF chain end"),
             DeclareLaunchArgument("joint_states", default_value="joint_states", description="input topic (remapped)"),
-            DeclareLaunchArgument("effort_commands", default_value="effort_commands", description="output topic (remapped), "
-                                  "e.g. /effort_controller/commands"),
+            DeclareLaunchArgument(
+                "effort_commands",
+                default_value="effort_commands",
+                description="output topic (remapped), e.g. /effort_controller/commands",
+            ),
             DeclareLaunchArgument("node_name", default_value="inverse_dynamics"),
             DeclareLaunchArgument("namespace", default_value=""),
-            DeclareLaunchArgument("use_sim_time", default_value="", description="true | false (empty: the params file's)"),
+            DeclareLaunchArgument(
+                "use_sim_time", default_value="", description="true | false (empty: the params file's)"
+            ),
             OpaqueFunction(function=_node),
         ]
     )

@@ -35,9 +35,21 @@ _WHERE = {
 __all__ = sorted(_WHERE)
 
 if TYPE_CHECKING:
-    from robot_dynamics.errors import ModelError, ModelWarning, StateError
-    from robot_dynamics.model import Branch, Drives, Friction, Joint, Mimic, RigidBody, RobotModel, Terms, Wrench
-    from robot_dynamics.sources import default_model_path, load_model
+    # `import X as X`: re-exports for type checkers; at run time __getattr__ imports them on first use
+    from robot_dynamics.errors import ModelError as ModelError
+    from robot_dynamics.errors import ModelWarning as ModelWarning
+    from robot_dynamics.errors import StateError as StateError
+    from robot_dynamics.model import Branch as Branch
+    from robot_dynamics.model import Drives as Drives
+    from robot_dynamics.model import Friction as Friction
+    from robot_dynamics.model import Joint as Joint
+    from robot_dynamics.model import Mimic as Mimic
+    from robot_dynamics.model import RigidBody as RigidBody
+    from robot_dynamics.model import RobotModel as RobotModel
+    from robot_dynamics.model import Terms as Terms
+    from robot_dynamics.model import Wrench as Wrench
+    from robot_dynamics.sources import default_model_path as default_model_path
+    from robot_dynamics.sources import load_model as load_model
 
 
 def __getattr__(name: str) -> Any:

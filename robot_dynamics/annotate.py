@@ -28,14 +28,16 @@ FIELDS = (("positions", "position"), ("velocities", "velocity"), ("accelerations
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `annotate` subcommand."""
     p = subparsers.add_parser(
-        "annotate", help="fill a trajectory file's efforts by inverse dynamics (YAML JointTrajectory or CSV)",
+        "annotate",
+        help="fill a trajectory file's efforts by inverse dynamics (YAML JointTrajectory or CSV)",
         description="Read a trajectory (YAML as `ros2 topic echo` prints a trajectory_msgs/JointTrajectory, or CSV "
         "with position.<joint>, velocity.<joint>, acceleration.<joint> columns), compute every point's effort as the "
         "node's command (its command_terms, clamped), and write it with the efforts filled in.",
     )
     p.add_argument("trajectory", metavar="FILE", help="a .yaml/.yml or .csv trajectory")
-    p.add_argument("--model", metavar="MODEL", help="URDF or DH (.yaml) file (or package://...); else model_file "
-                   "from --params")
+    p.add_argument(
+        "--model", metavar="MODEL", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
+    )
     p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
     p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
     p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
@@ -61,9 +63,15 @@ def run(args: argparse.Namespace) -> int:
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
     terms = tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None
-    options = NodeOptions(model=args.model, params=Path(args.params) if args.params else None,
-                          base_link=args.base_link, tip_link=args.tip_link, clamp=False if args.no_clamp else None,
-                          command_terms=terms, node=fully_qualified(args.node))
+    options = NodeOptions(
+        model=args.model,
+        params=Path(args.params) if args.params else None,
+        base_link=args.base_link,
+        tip_link=args.tip_link,
+        clamp=False if args.no_clamp else None,
+        command_terms=terms,
+        node=fully_qualified(args.node),
+    )
     _, pipeline, _, notes = node_pipeline(options)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
@@ -102,8 +110,11 @@ def annotate_yaml(text: str, pipeline: Any, where: str) -> tuple[str, int]:
     out, count = [], 0
     for number, doc in enumerate(documents):
         place = where if len(documents) == 1 else f"{where}, trajectory {number + 1}"
-        if not isinstance(doc, dict) or not isinstance(doc.get("joint_names"), list) or \
-                not isinstance(doc.get("points"), list):
+        if (
+            not isinstance(doc, dict)
+            or not isinstance(doc.get("joint_names"), list)
+            or not isinstance(doc.get("points"), list)
+        ):
             raise ModelError(f"{place}: expected a JointTrajectory with joint_names and points")
         rows = []
         for k, point in enumerate(doc["points"]):
@@ -118,8 +129,7 @@ def annotate_yaml(text: str, pipeline: Any, where: str) -> tuple[str, int]:
 
 
 def _numbers(values: Any, where: str) -> list[float]:
-    if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                               for v in values):
+    if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         raise ModelError(f"{where} must be a list of numbers, got {values!r:.80}")
     return [float(v) for v in values]
 

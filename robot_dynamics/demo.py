@@ -55,10 +55,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--tip-link", default=None, help="URDF chain end (with --model)")
     p.add_argument("--duration", type=positive_float, default=4.0, help="seconds of trajectory (default 4)")
     p.add_argument("--rate", type=positive_float, default=100.0, help="JointState messages per second (default 100)")
-    p.add_argument("--plot", default=None, help="PNG file to write (default <model>_terms.png: two_link_terms.png, "
-                   "panda_terms.png for --model panda.urdf)")
+    p.add_argument(
+        "--plot",
+        default=None,
+        help="PNG file to write (default <model>_terms.png: two_link_terms.png, "
+        "panda_terms.png for --model panda.urdf)",
+    )
     p.add_argument("--offline", action="store_true", help="no ROS: compute the terms in this process (the core only)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)")
+    p.add_argument(
+        "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one)"
+    )
     p.set_defaults(run=run)
 
 
@@ -75,7 +81,17 @@ def print_table(model: RobotModel, t: np.ndarray, q: np.ndarray, terms: Terms, e
     print(_header())
     for i in range(0, len(t), every):
         for k, name in enumerate(model.joint_names):
-            print(_row(t[i], name, q[i, k], terms.total[i, k], terms.inertia[i, k], terms.coriolis[i, k], terms.gravity[i, k]))
+            print(
+                _row(
+                    t[i],
+                    name,
+                    q[i, k],
+                    terms.total[i, k],
+                    terms.inertia[i, k],
+                    terms.coriolis[i, k],
+                    terms.gravity[i, k],
+                )
+            )
 
 
 def default_plot(model: str | None) -> str:
@@ -104,7 +120,9 @@ def _offline_model(args: argparse.Namespace) -> RobotModel:
     if args.model is None:
         return load_model(default_model_path())
     is_urdf = Path(args.model).suffix.lower() not in (".yaml", ".yml")
-    return load_model(args.model, base_link=args.base_link if is_urdf else None, tip_link=args.tip_link if is_urdf else None)
+    return load_model(
+        args.model, base_link=args.base_link if is_urdf else None, tip_link=args.tip_link if is_urdf else None
+    )
 
 
 def _header() -> str:
@@ -144,11 +162,23 @@ class LiveTable:
     def due(self, now: float) -> bool:
         return now >= self._next
 
-    def show(self, now: float, t: float, q: np.ndarray, torques: Any, terms: dict[str, Any], done: int, sent: int) -> None:
+    def show(
+        self, now: float, t: float, q: np.ndarray, torques: Any, terms: dict[str, Any], done: int, sent: int
+    ) -> None:
         self._next = now + self.period
         lines = [f"t = {t:5.2f} s   outputs received for {done}/{sent} inputs", _header()]
         for k, name in enumerate(self.joints):
-            lines.append(_row(t, name, q[k], torques.effort[k], terms["inertia"].effort[k], terms["coriolis"].effort[k], terms["gravity"].effort[k]))
+            lines.append(
+                _row(
+                    t,
+                    name,
+                    q[k],
+                    torques.effort[k],
+                    terms["inertia"].effort[k],
+                    terms["coriolis"].effort[k],
+                    terms["gravity"].effort[k],
+                )
+            )
         if self.tty and self._drawn:
             self.out.write(f"\x1b[{self._drawn}F")  # back to the first line of the previous block, redraw over it
         self.out.write("".join(f"{line}\x1b[K\n" if self.tty else f"{line}\n" for line in lines))
@@ -226,11 +256,20 @@ class DemoClient:
         reliable = 100  # depth; reliable and volatile, like the node's defaults
         self.publisher = self.node.create_publisher(JointState, f"{NAMESPACE}/joint_states", reliable)
         self.subscriptions = {
-            "effort_commands": self.node.create_subscription(Float64MultiArray, f"{NAMESPACE}/effort_commands", lambda m: r.effort_commands.append(list(m.data)), reliable),
-            "torques": self.node.create_subscription(JointState, f"{NODE}/torques", lambda m: r.torques.__setitem__(_stamp(m), m), reliable),
+            "effort_commands": self.node.create_subscription(
+                Float64MultiArray,
+                f"{NAMESPACE}/effort_commands",
+                lambda m: r.effort_commands.append(list(m.data)),
+                reliable,
+            ),
+            "torques": self.node.create_subscription(
+                JointState, f"{NODE}/torques", lambda m: r.torques.__setitem__(_stamp(m), m), reliable
+            ),
         }
         for name in TERMS:
-            self.subscriptions[name] = self.node.create_subscription(JointState, f"{NODE}/{name}", _store(r.terms[name]), reliable)
+            self.subscriptions[name] = self.node.create_subscription(
+                JointState, f"{NODE}/{name}", _store(r.terms[name]), reliable
+            )
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg: Any) -> None:
@@ -253,15 +292,24 @@ class DemoClient:
             if not node.running():
                 raise RuntimeError(f"the node exited while {what}:\n{node.output()[-2000:]}")
             if time.monotonic() > end:
-                raise RuntimeError(f"no answer from the node after {timeout:g} s while {what}; its log: {node.log_path}")
+                raise RuntimeError(
+                    f"no answer from the node after {timeout:g} s while {what}; its log: {node.log_path}"
+                )
             self.executor.spin_once(timeout_sec=0.01)
 
     def connect(self, node: Any, first: Any) -> None:
         """Wait for both directions of DDS matching, then for the node to answer one real message."""
         self.spin_until(
-            lambda: self.publisher.get_subscription_count() > 0
-            and all(self.subscriptions[k].get_publisher_count() > 0 for k in ("effort_commands", "torques", "inertia", "coriolis", "gravity")),
-            CONNECT_TIMEOUT, node, "waiting for the node's topics",
+            lambda: (
+                self.publisher.get_subscription_count() > 0
+                and all(
+                    self.subscriptions[k].get_publisher_count() > 0
+                    for k in ("effort_commands", "torques", "inertia", "coriolis", "gravity")
+                )
+            ),
+            CONNECT_TIMEOUT,
+            node,
+            "waiting for the node's topics",
         )
         # A message sent in the instant between the two sides' matching is lost (ROS 2 volatile semantics): retry.
         stamp = _stamp(first)
@@ -283,8 +331,11 @@ class DemoClient:
         samples = trajectory.sample(args.duration, args.rate)
         first = joint_state_from_arrays(self.joints, *trajectory.at(0.0), stamp_ns=time.time_ns())
         self.connect(node, first)
-        print(f"  node answering {time.monotonic() - node.started_at:.1f} s after its start; publishing {args.duration:g} s "
-              f"of the built-in trajectory at {args.rate:g} Hz to {NAMESPACE}/joint_states (effort = q̈)\n")
+        print(
+            f"  node answering {time.monotonic() - node.started_at:.1f} s after its start; "
+            f"publishing {args.duration:g} s "
+            f"of the built-in trajectory at {args.rate:g} Hz to {NAMESPACE}/joint_states (effort = q̈)\n"
+        )
         table = LiveTable(self.joints)
         stamps: list[int] = []
         start = time.monotonic()
@@ -294,17 +345,26 @@ class DemoClient:
             while (now := time.monotonic()) < deadline:
                 self.executor.spin_once(timeout_sec=min(0.005, deadline - now))
             stamp = start_ns + int(round(float(t) * NS))  # exactly the trajectory's time, so the plot's t is exact
-            self.publisher.publish(joint_state_from_arrays(self.joints, samples.q[k], samples.qd[k], samples.qdd[k], stamp_ns=stamp))
+            self.publisher.publish(
+                joint_state_from_arrays(self.joints, samples.q[k], samples.qd[k], samples.qdd[k], stamp_ns=stamp)
+            )
             stamps.append(stamp)
             self._show(table, stamps, samples, start_ns)
         try:
-            self.spin_until(lambda: all(self.received.complete(s) for s in stamps), DRAIN_TIMEOUT, node, "waiting for the last outputs")
+            self.spin_until(
+                lambda: all(self.received.complete(s) for s in stamps),
+                DRAIN_TIMEOUT,
+                node,
+                "waiting for the last outputs",
+            )
         except RuntimeError:
             pass  # report what arrived; the count below says what did not
         self._show(table, stamps, samples, start_ns, force=True)
         try:  # the node's next 1 Hz diagnostics, with every input counted
             every = len(stamps) + self.handshakes
-            self.spin_until(lambda: _diag_received(self.received.diagnostics) >= every, 3.0, node, "waiting for diagnostics")
+            self.spin_until(
+                lambda: _diag_received(self.received.diagnostics) >= every, 3.0, node, "waiting for diagnostics"
+            )
         except RuntimeError:
             pass  # reported without them
         return self._report(model, samples, stamps, start_ns, args)
@@ -323,7 +383,9 @@ class DemoClient:
         terms = {n: r.terms[n][last] for n in ("inertia", "coriolis", "gravity")}
         table.show(now, (last - start_ns) / NS, samples.q[k], r.torques[last], terms, done, len(stamps))
 
-    def _report(self, model: RobotModel, samples: Any, stamps: list[int], start_ns: int, args: argparse.Namespace) -> int:
+    def _report(
+        self, model: RobotModel, samples: Any, stamps: list[int], start_ns: int, args: argparse.Namespace
+    ) -> int:
         import numpy as np
 
         from robot_dynamics.model import Terms
@@ -340,7 +402,9 @@ class DemoClient:
 
         def term(name: str) -> np.ndarray:
             values = r.terms[name]
-            return np.array([values[stamps[k]].effort if stamps[k] in values else np.zeros(model.dof) for k in ks]).reshape(n, model.dof)
+            return np.array(
+                [values[stamps[k]].effort if stamps[k] in values else np.zeros(model.dof) for k in ks]
+            ).reshape(n, model.dof)
 
         terms = Terms(term("inertia"), term("coriolis"), term("gravity"), term("friction"), term("external"))
         tau_node = np.array([r.torques[stamps[k]].effort for k in ks])
@@ -351,12 +415,21 @@ class DemoClient:
         if last is not None and busy is not None:
             d = {kv.key: kv.value for kv in busy.status[0].values}
             totals = {kv.key: kv.value for kv in last.status[0].values}
-            print(f"  node diagnostics: input {d.get('input rate (Hz)')} Hz; input → effort_commands published p50 "
-                  f"{d.get('compute time p50 (us)')} µs, p99 {d.get('compute time p99 (us)')} µs; received "
-                  f"{totals.get('messages received')} ({self.handshakes} of them the start-up handshake), rejected "
-                  f"{totals.get('rejected')}, effort-limit clamps {totals.get('effort-limit clamps')}")
+            print(
+                f"  node diagnostics: input {d.get('input rate (Hz)')} Hz; input → effort_commands published p50 "
+                f"{d.get('compute time p50 (us)')} µs, p99 {d.get('compute time p99 (us)')} µs; received "
+                f"{totals.get('messages received')} ({self.handshakes} of them the start-up handshake), rejected "
+                f"{totals.get('rejected')}, effort-limit clamps {totals.get('effort-limit clamps')}"
+            )
         short = model.describe().replace(model.source, Path(model.source).name)
-        out = plot_terms(args.plot, t, terms, model.joint_names, q=samples.q[ks], title=f"{short}\nfrom the inverse_dynamics node over DDS")
+        out = plot_terms(
+            args.plot,
+            t,
+            terms,
+            model.joint_names,
+            q=samples.q[ks],
+            title=f"{short}\nfrom the inverse_dynamics node over DDS",
+        )
         print(f"  wrote {Path(out).resolve()}")
         return 0 if n == len(stamps) and error < 1e-9 else 1
 

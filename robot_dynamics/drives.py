@@ -59,8 +59,14 @@ class Drives:
     def table(self) -> Matrix:
         """(n, 4) rows as the compiled kernel reads them: (armature + G² J_m, G² B, |G| c⁺, |G| c⁻)."""
         G = self.gear_ratio
-        return np.column_stack([self.reflected_armature, G**2 * self.viscous, np.abs(G) * self.coulomb_positive,
-                                np.abs(G) * self.coulomb_negative])
+        return np.column_stack(
+            [
+                self.reflected_armature,
+                G**2 * self.viscous,
+                np.abs(G) * self.coulomb_positive,
+                np.abs(G) * self.coulomb_negative,
+            ]
+        )
 
     def torque(self, qd: Vector, qdd: Vector, smoothing: float) -> Vector:
         """τ_drive for one state (n,) or a batch (N, n), in numpy (the reference for the kernel's)."""
@@ -85,8 +91,14 @@ def checked_drives(
     and non-zero, the rest ≥ 0. `coulomb_negative` None: the same as `coulomb_positive` (symmetric)."""
     if coulomb_negative is None:
         coulomb_negative = coulomb_positive
-    given = dict(gear_ratio=gear_ratio, armature=armature, rotor_inertia=rotor_inertia, viscous=viscous,
-                 coulomb_positive=coulomb_positive, coulomb_negative=coulomb_negative)
+    given = dict(
+        gear_ratio=gear_ratio,
+        armature=armature,
+        rotor_inertia=rotor_inertia,
+        viscous=viscous,
+        coulomb_positive=coulomb_positive,
+        coulomb_negative=coulomb_negative,
+    )
     values = {key: checked_per_joint(value, n, prefix + key) for key, value in given.items()}
 
     def joint(k: int) -> str:
@@ -94,8 +106,9 @@ def checked_drives(
 
     zero = np.flatnonzero(values["gear_ratio"] == 0.0)
     if len(zero):
-        raise ModelError(f"{prefix}gear_ratio must not be 0 ({joint(int(zero[0]))}): the motor turns the joint "
-                         "through it")
+        raise ModelError(
+            f"{prefix}gear_ratio must not be 0 ({joint(int(zero[0]))}): the motor turns the joint through it"
+        )
     for key in Drives.FIELDS[1:]:
         negative = np.flatnonzero(values[key] < 0.0)
         if len(negative):

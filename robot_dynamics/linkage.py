@@ -49,8 +49,11 @@ class Linkage:
             if branch.parent is None:
                 parents.append(-1)
             elif index.get(branch.parent, k) >= k:
-                raise ModelError(f"branch joint '{branch.joint.name}' hangs on '{branch.parent}', which is not a "
-                                 "joint of the chain or of an earlier branch", source=source)
+                raise ModelError(
+                    f"branch joint '{branch.joint.name}' hangs on '{branch.parent}', which is not a "
+                    "joint of the chain or of an earlier branch",
+                    source=source,
+                )
             else:
                 parents.append(index[branch.parent])
         independent = [k for k, joint in enumerate(joints) if joint.mimic is None]
@@ -63,8 +66,11 @@ class Linkage:
                 coordinates[k] = (place[joint.mimic.joint], joint.mimic.multiplier, joint.mimic.offset)
             else:
                 what = "a mimic joint itself" if joint.mimic.joint in index else "not a joint of the model"
-                raise ModelError(f"joint '{joint.name}' mimics '{joint.mimic.joint}', which is {what}: a mimic "
-                                 "joint follows an independent joint of the model", source=source)
+                raise ModelError(
+                    f"joint '{joint.name}' mimics '{joint.mimic.joint}', which is {what}: a mimic "
+                    "joint follows an independent joint of the model",
+                    source=source,
+                )
         if not independent:
             raise ModelError("every joint mimics another: the model has no independent joint", source=source)
         coordinates.flags.writeable = False
@@ -105,7 +111,6 @@ class Linkage:
         c = self.path_coordinates(p)
         return c[:, 1] * q[..., c[:, 0].astype(int)] + c[:, 2]
 
-
     def reflected(self, values: Sequence[float], squared: bool = True) -> Vector:
         """Per independent joint, the sum of a per-joint coefficient over the joints it drives, each reflected by
         its multiplier: a² c for a viscous one (a rate times a rate), |a| c for a Coulomb one."""
@@ -117,6 +122,7 @@ class Linkage:
 
 def _paths(parents: list[int], chain_length: int) -> tuple[tuple[int, ...], ...]:
     """Path 0: the chain; then the path to every other leaf (a joint no other hangs on), in joint order."""
+
     def to_base(k: int) -> tuple[int, ...]:
         path = []
         while k >= 0:

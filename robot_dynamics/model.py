@@ -11,17 +11,18 @@ T_j = A_1 ⋯ A_j is link j's pose in the base frame; link j's rigid body is giv
 
 from __future__ import annotations
 
-from typing import Callable, Literal
+from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robot_dynamics import linkage as tree
 from robot_dynamics.chain import Chain
+from robot_dynamics.drives import Drives, checked_drives
 from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.linkage import Linkage
-from robot_dynamics.drives import Drives, checked_drives
 from robot_dynamics.parts import (
     Branch,
     Friction,
@@ -123,12 +124,20 @@ class RobotModel:
         if self._linkage.plain:
             self._kernel: fast.Kernel | fast.TreeKernel = fast.Kernel.of(self._paths[0], *loads)
             self._terms, self._mass, self._jacobian, self._pose = (
-                fast.inverse_dynamics, fast.mass_matrix, fast.tip_jacobian, fast.tip_pose)
+                fast.inverse_dynamics,
+                fast.mass_matrix,
+                fast.tip_jacobian,
+                fast.tip_pose,
+            )
         else:
             maps = [self._linkage.path_coordinates(p) for p in range(len(self._paths))]
             self._kernel = fast.TreeKernel.of(list(self._paths), maps, n, *loads)
             self._terms, self._mass, self._jacobian, self._pose = (
-                fast.tree_inverse_dynamics, fast.tree_mass_matrix, fast.tree_tip_jacobian, fast.tree_tip_pose)
+                fast.tree_inverse_dynamics,
+                fast.tree_mass_matrix,
+                fast.tree_tip_jacobian,
+                fast.tree_tip_pose,
+            )
 
     # ------------------------------------------------------------------ plain facts
     @property
@@ -233,8 +242,10 @@ class RobotModel:
     def chain(self) -> Chain:
         """The arrays the dynamics reads (read-only), payload and gravity included; a plain chain's only."""
         if not self._linkage.plain:
-            raise ModelError(f"{self.source}: the model has mimic joints or moving branches, so it is not one serial "
-                             "chain (its dynamics is a tree of paths: RobotModel.paths)")
+            raise ModelError(
+                f"{self.source}: the model has mimic joints or moving branches, so it is not one serial "
+                "chain (its dynamics is a tree of paths: RobotModel.paths)"
+            )
         return self._paths[0]
 
     @property
@@ -320,8 +331,16 @@ class RobotModel:
         """This model with a drive per joint (see `Drives`): a Drives value, or its fields (a scalar applies to every
         joint). Motor-side values are reflected by the gear ratio; the drive torque is the term `drive`."""
         if drives is None:
-            drives = checked_drives(self.dof, gear_ratio, armature, rotor_inertia, viscous, coulomb_positive,
-                                    coulomb_negative, joint_names=self.joint_names)
+            drives = checked_drives(
+                self.dof,
+                gear_ratio,
+                armature,
+                rotor_inertia,
+                viscous,
+                coulomb_positive,
+                coulomb_negative,
+                joint_names=self.joint_names,
+            )
         return self._with(drives=drives)
 
     def with_wrench(

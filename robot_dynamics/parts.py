@@ -109,8 +109,10 @@ class RigidBody:
         if a < -_VALIDITY_RTOL * scale:
             return f"{where}: inertia not physically valid: a principal moment is negative ({a:g}; {shown})"
         if a + b < c - _TRIANGLE_RTOL * scale:
-            return (f"{where}: inertia not physically valid: {shown} break the triangle inequality "
-                    f"({a:g} + {b:g} < {c:g}: the two smaller must add to at least the largest)")
+            return (
+                f"{where}: inertia not physically valid: {shown} break the triangle inequality "
+                f"({a:g} + {b:g} < {c:g}: the two smaller must add to at least the largest)"
+            )
         return None
 
 
@@ -281,8 +283,15 @@ class Terms:
 
     def rows(self, i: Any) -> Terms:
         """Every term (and the total) indexed alike: `terms.rows(keep)` for rows, `terms.rows((..., order))`."""
-        return Terms(self.inertia[i], self.coriolis[i], self.gravity[i], self.friction[i], self.external[i],
-                     self.drive[i], self.total[i])
+        return Terms(
+            self.inertia[i],
+            self.coriolis[i],
+            self.gravity[i],
+            self.friction[i],
+            self.external[i],
+            self.drive[i],
+            self.total[i],
+        )
 
 
 # ---------------------------------------------------------------------------------------------- checked numbers

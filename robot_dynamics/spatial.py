@@ -71,7 +71,10 @@ def inverse_transform(T: Matrix, *, xp: Any = np) -> Matrix:
 
 
 def generator(kind: int, axis: ArrayLike) -> Matrix:
-    """Q: the 4x4 derivative operator of a joint about/along a unit `axis` ([[skew(a), 0], [0, 0]] or [[0, a], [0, 0]])."""
+    """Q: the 4x4 derivative operator of a joint about/along a unit `axis`.
+
+    [[skew(a), 0], [0, 0]] for a revolute joint, [[0, a], [0, 0]] for a prismatic one.
+    """
     Q = np.zeros((4, 4))
     if kind == REVOLUTE:
         Q[:3, :3] = skew(axis)

@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-
 MIMIC_URDF = """<robot name="warm">
   <link name="base"/>
   <link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
@@ -58,17 +57,27 @@ def warm_up() -> list[str]:
         names = ["a"] * count
         rows = jointstates(np.arange(4), names, position=np.zeros((4, count)), velocity=np.zeros((4, count))).rows()
         decode_jointstates([r.tobytes() for r in rows] + [rows[0].tobytes()[:-1] + b"\x01"])
-    return ["inverse_dynamics", "mass_matrix", "tip_jacobian", "tip_pose", "the tree kernels", "differentiator",
-            "cdr decoder"]
+    return [
+        "inverse_dynamics",
+        "mass_matrix",
+        "tip_jacobian",
+        "tip_pose",
+        "the tree kernels",
+        "differentiator",
+        "cdr decoder",
+    ]
 
 
 def main() -> int:
     t0 = time.perf_counter()
     try:
         done = warm_up()
-    except Exception as exc:  # noqa: BLE001 — an install must not fail for this: the first start compiles instead
-        print(f"robot_dynamics.warm: the kernels were not compiled ahead ({type(exc).__name__}: {exc}); the first "
-              "start of the node will compile them", file=sys.stderr)
+    except Exception as exc:
+        print(
+            f"robot_dynamics.warm: the kernels were not compiled ahead ({type(exc).__name__}: {exc}); the first "
+            "start of the node will compile them",
+            file=sys.stderr,
+        )
         return 1
     print(f"robot_dynamics.warm: compiled and cached {', '.join(done)} in {time.perf_counter() - t0:.1f} s")
     return 0

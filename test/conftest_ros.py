@@ -95,7 +95,11 @@ class Probe:
         return box
 
     def spin_until(
-        self, done: Callable[[], bool], timeout: float = DEADLINE, what: str = "condition", process: ManagedProcess | None = None
+        self,
+        done: Callable[[], bool],
+        timeout: float = DEADLINE,
+        what: str = "condition",
+        process: ManagedProcess | None = None,
     ) -> None:
         """Spin until done(); on a timeout, fail with `what` (and the node's output, when given its process)."""
         end = time.monotonic() + timeout

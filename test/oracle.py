@@ -58,7 +58,13 @@ def mass_matrix(D: Any) -> Any:
 
 
 def output_messages(
-    ev: Any, joint_names: Sequence[str], *, friction: bool, wrench: bool, D: Any | None = None, live: bool = True,
+    ev: Any,
+    joint_names: Sequence[str],
+    *,
+    friction: bool,
+    wrench: bool,
+    D: Any | None = None,
+    live: bool = True,
     drive: bool = False,
 ) -> dict[str, Any]:
     """Output quantity → the message the node publishes for one evaluation (mass_matrix only when D is given)."""
@@ -70,9 +76,16 @@ def output_messages(
         out["mass_matrix"] = mass_matrix(D)
     if not live:  # a bag's outputs: ~/terms is the node's only
         return out
-    rows = {"inertia": ev.terms.inertia, "coriolis": ev.terms.coriolis, "gravity": ev.terms.gravity,
-            "friction": ev.terms.friction, "external": ev.terms.external, "drive": ev.terms.drive,
-            "total": ev.terms.total, "command": ev.command}
+    rows = {
+        "inertia": ev.terms.inertia,
+        "coriolis": ev.terms.coriolis,
+        "gravity": ev.terms.gravity,
+        "friction": ev.terms.friction,
+        "external": ev.terms.external,
+        "drive": ev.terms.drive,
+        "total": ev.terms.total,
+        "command": ev.command,
+    }
     names = [f"{row}/{joint}" for row in rows for joint in joint_names]
     out["terms"] = joint_state(ev, names, np.concatenate(list(rows.values())))
     return out

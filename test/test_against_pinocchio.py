@@ -67,7 +67,9 @@ def velocity_order(ours, reference) -> np.ndarray:
     """Pinocchio's velocity index of each of our joints, checking both models have the same joints."""
     names = [reference.names[i] for i in range(1, reference.njoints)]
     assert sorted(names) == sorted(ours.joint_names), f"Pinocchio joints {names} vs ours {ours.joint_names}"
-    assert reference.nq == reference.nv == ours.dof, "a continuous joint (nq = 2 in Pinocchio) would need q ↦ (cos, sin)"
+    assert reference.nq == reference.nv == ours.dof, (
+        "a continuous joint (nq = 2 in Pinocchio) would need q ↦ (cos, sin)"
+    )
     return np.array([reference.joints[reference.getJointId(name)].idx_v for name in ours.joint_names])
 
 
@@ -96,7 +98,9 @@ def assert_close(ours: np.ndarray, ref: np.ndarray, tol: float, what: str) -> No
     """|ours − ref| ≤ tol · max(1, |ref|), elementwise."""
     error = np.abs(ours - ref) / np.maximum(1.0, np.abs(ref))
     worst = np.unravel_index(np.argmax(error), error.shape)
-    assert error[worst] <= tol, f"{what}: relative error {error[worst]:.3g} at {worst} (ours {ours[worst]!r}, Pinocchio {ref[worst]!r})"
+    assert error[worst] <= tol, (
+        f"{what}: relative error {error[worst]:.3g} at {worst} (ours {ours[worst]!r}, Pinocchio {ref[worst]!r})"
+    )
 
 
 def states(ours, rng: np.random.Generator, count: int = STATES):
@@ -212,13 +216,22 @@ def random_chain_urdf(rng: np.random.Generator, dof: int = 8) -> str:
         parent = child
         if k == dof // 2:  # a rigid extension mid-chain: folds into link k
             parts.append(f'<link name="{child}_ext">{random_inertial(rng)}</link>')
-            parts.append(f'<joint name="{child}_ext_joint" type="fixed"><parent link="{child}"/><child link="{child}_ext"/>{random_origin(rng)}</joint>')
+            parts.append(
+                f'<joint name="{child}_ext_joint" type="fixed"><parent link="{child}"/>'
+                f'<child link="{child}_ext"/>{random_origin(rng)}</joint>'
+            )
             parent = f"{child}_ext"
         if k == 2:  # a sensor hanging off the chain
             parts.append(f'<link name="sensor">{random_inertial(rng)}</link>')
-            parts.append(f'<joint name="sensor_joint" type="fixed"><parent link="{child}"/><child link="sensor"/>{random_origin(rng)}</joint>')
+            parts.append(
+                f'<joint name="sensor_joint" type="fixed"><parent link="{child}"/><child link="sensor"/>'
+                f"{random_origin(rng)}</joint>"
+            )
     parts.append(f'<link name="tool">{random_inertial(rng)}</link>')
-    parts.append(f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>{random_origin(rng)}</joint>')
+    parts.append(
+        f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+        f"{random_origin(rng)}</joint>"
+    )
     return '<?xml version="1.0"?>\n<robot name="random_chain">\n' + "\n".join(parts) + "\n</robot>\n"
 
 
@@ -245,8 +258,9 @@ def with_payload_link(text: str, tip: str) -> str:
     payload = (
         f'<link name="payload"><inertial><origin xyz="{fmt(PAYLOAD_COM)}" rpy="{fmt(PAYLOAD_RPY)}"/>'
         f'<mass value="{fmt(PAYLOAD_MASS)}"/><inertia ixx="{fmt(PAYLOAD_SIX[0])}" ixy="{fmt(PAYLOAD_SIX[1])}" '
-        f'ixz="{fmt(PAYLOAD_SIX[2])}" iyy="{fmt(PAYLOAD_SIX[3])}" iyz="{fmt(PAYLOAD_SIX[4])}" izz="{fmt(PAYLOAD_SIX[5])}"/>'
-        '</inertial></link>'
+        f'ixz="{fmt(PAYLOAD_SIX[2])}" iyy="{fmt(PAYLOAD_SIX[3])}" iyz="{fmt(PAYLOAD_SIX[4])}" '
+        f'izz="{fmt(PAYLOAD_SIX[5])}"/>'
+        "</inertial></link>"
         f'<joint name="payload_joint" type="fixed"><parent link="{tip}"/><child link="payload"/>'
         f'<origin xyz="{fmt(MOUNT_XYZ)}" rpy="{fmt(MOUNT_RPY)}"/></joint>'
     )
@@ -276,11 +290,18 @@ def test_panda_payload_equals_the_payload_merged_into_the_urdf(panda_path, metho
     a, b = carrying.inverse_dynamics(q, qd, qdd, method=method), merged.inverse_dynamics(q, qd, qdd, method=method)
     for name in ("inertia", "coriolis", "gravity"):
         assert_close(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)), 1e-12, f"payload {name}")
-    assert_close(np.asarray(carrying.mass_matrix(q, method=method)), np.asarray(merged.mass_matrix(q, method=method)), 1e-12, "payload D")
+    assert_close(
+        np.asarray(carrying.mass_matrix(q, method=method)),
+        np.asarray(merged.mass_matrix(q, method=method)),
+        1e-12,
+        "payload D",
+    )
     compare(carrying, reference_model(pin.buildModelFromXML(merged_text), carrying.locked_joints), method, seed=6)
     assert bare.payload is None  # with_payload left it as it was
     compare(bare, reference_model(pin.buildModelFromXML(text), bare.locked_joints), method, seed=7)
-    compare(carrying.with_payload(0.0), reference_model(pin.buildModelFromXML(text), bare.locked_joints), method, seed=7)
+    compare(
+        carrying.with_payload(0.0), reference_model(pin.buildModelFromXML(text), bare.locked_joints), method, seed=7
+    )
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -63,7 +63,9 @@ def test_process_sums_the_command_terms_and_writes_every_term(tmp_path, arm):
     bag = write_bag(tmp_path / "in", states)
     _, _, out = run(tmp_path, bag, command_terms=("gravity", "coriolis"))
     ts = typestore()
-    commands = [ts.deserialize_cdr(d, "std_msgs/msg/Float64MultiArray").data for _, d in read_topic(out, "/effort_commands")]
+    commands = [
+        ts.deserialize_cdr(d, "std_msgs/msg/Float64MultiArray").data for _, d in read_topic(out, "/effort_commands")
+    ]
     q, qd, qdd = (np.array([getattr(s, f) for s in states]) for f in ("position", "velocity", "effort"))
     ref = arm.inverse_dynamics(q, qd, qdd)
     assert np.allclose(np.array(commands), ref.gravity + ref.coriolis, atol=1e-12, rtol=0)
@@ -75,14 +77,33 @@ def test_process_takes_command_terms_from_the_params_file_and_refuses_bad_ones(t
     states = trajectory_states(TWO_LINK_JOINTS, 10)
     bag = write_bag(tmp_path / "in", states)
     params = tmp_path / "p.yaml"
-    params.write_text(f"inverse_dynamics:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    command_terms: [gravity]\n")
+    params.write_text(
+        f"inverse_dynamics:\n  ros__parameters:\n    model_file: {TWO_LINK}\n    command_terms: [gravity]\n"
+    )
     assert main(["process", str(bag), "--params", str(params), "-o", str(tmp_path / "a")]) == 0
     ts = typestore()
-    commands = [ts.deserialize_cdr(d, "std_msgs/msg/Float64MultiArray").data for _, d in read_topic(tmp_path / "a", "/effort_commands")]
+    commands = [
+        ts.deserialize_cdr(d, "std_msgs/msg/Float64MultiArray").data
+        for _, d in read_topic(tmp_path / "a", "/effort_commands")
+    ]
     q = np.array([s.position for s in states])
     assert np.allclose(commands, arm.inverse_dynamics(q, q * 0, q * 0).gravity, atol=1e-12, rtol=0)
     capsys.readouterr()
-    assert main(["process", str(bag), "--model", str(TWO_LINK), "--command-terms", "gravity,lift", "-o", str(tmp_path / "b")]) == 2
+    assert (
+        main(
+            [
+                "process",
+                str(bag),
+                "--model",
+                str(TWO_LINK),
+                "--command-terms",
+                "gravity,lift",
+                "-o",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "command_terms" in err and "unknown 'lift'" in err
 
@@ -124,8 +145,11 @@ def test_a_model_that_misses_a_payload_shows_it_in_the_residual(tmp_path, arm):
 def test_the_plot_shows_measured_against_model_torque(tmp_path, arm):
     bag, _ = measured_bag(tmp_path, arm, n=400)
     out, plot = tmp_path / "out", tmp_path / "residual.png"
-    process(ProcessOptions(bag, out, plot=plot), NodeOptions(model=str(TWO_LINK), acceleration_source="differentiate"),
-            stream=io.StringIO())
+    process(
+        ProcessOptions(bag, out, plot=plot),
+        NodeOptions(model=str(TWO_LINK), acceleration_source="differentiate"),
+        stream=io.StringIO(),
+    )
     width, height = png_size(plot)
     assert width > 500 and height > 400
 
@@ -140,8 +164,11 @@ def test_measured_torque_read_as_acceleration_is_warned_about_and_desired_states
     report = process(ProcessOptions(desired, tmp_path / "o2"), NodeOptions(model=str(TWO_LINK)), stream=io.StringIO())
     assert report.warnings == []
     at_rest = [State(T0 + k * NS // 100, TWO_LINK_JOINTS, [0.3, 0.1], [0.0, 0.0], [0.0, 0.0]) for k in range(50)]
-    report = process(ProcessOptions(write_bag(tmp_path / "rest", at_rest), tmp_path / "o3"),
-                     NodeOptions(model=str(TWO_LINK)), stream=io.StringIO())
+    report = process(
+        ProcessOptions(write_bag(tmp_path / "rest", at_rest), tmp_path / "o3"),
+        NodeOptions(model=str(TWO_LINK)),
+        stream=io.StringIO(),
+    )
     assert report.warnings == []
 
 
@@ -149,10 +176,22 @@ def test_measured_torque_read_as_acceleration_is_warned_about_and_desired_states
 def trajectory_cdr(names, rows, stamp_ns=T0) -> bytes:
     ts = typestore()
     T, P = ts.types[TRAJECTORY], ts.types["trajectory_msgs/msg/JointTrajectoryPoint"]
-    H, Time, D = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"], ts.types["builtin_interfaces/msg/Duration"]
+    H, Time, D = (
+        ts.types["std_msgs/msg/Header"],
+        ts.types["builtin_interfaces/msg/Time"],
+        ts.types["builtin_interfaces/msg/Duration"],
+    )
     sec, nanosec = divmod(stamp_ns, NS)
-    pts = [P(positions=np.array(q, float), velocities=np.array(qd, float), accelerations=np.array(qdd, float),
-             effort=np.zeros(0), time_from_start=D(sec=k, nanosec=0)) for k, (q, qd, qdd) in enumerate(rows)]
+    pts = [
+        P(
+            positions=np.array(q, float),
+            velocities=np.array(qd, float),
+            accelerations=np.array(qdd, float),
+            effort=np.zeros(0),
+            time_from_start=D(sec=k, nanosec=0),
+        )
+        for k, (q, qd, qdd) in enumerate(rows)
+    ]
     msg = T(header=H(stamp=Time(sec=sec, nanosec=nanosec), frame_id="base"), joint_names=list(names), points=pts)
     return bytes(ts.serialize_cdr(msg, TRAJECTORY))
 
@@ -178,10 +217,14 @@ def test_process_fills_the_efforts_of_a_bags_trajectories(tmp_path, arm):
     rows = [(list(rng.uniform(-2, 2, 2)), list(rng.uniform(-1, 1, 2)), list(rng.uniform(-3, 3, 2))) for _ in range(8)]
     swapped = [([q[1], q[0], 0.0], [qd[1], qd[0], 0.0], [a[1], a[0], 0.0]) for q, qd, a in rows]
     no_acc = [(q, qd, []) for q, qd, _ in rows[:2]]
-    bag = write_trajectories(tmp_path / "traj", {
-        "/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows), trajectory_cdr(TWO_LINK_JOINTS, no_acc)],
-        "/arm_controller/joint_trajectory": [trajectory_cdr(["joint2", "joint1", "gripper"], swapped)],
-    }, states=trajectory_states(TWO_LINK_JOINTS, 5))
+    bag = write_trajectories(
+        tmp_path / "traj",
+        {
+            "/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows), trajectory_cdr(TWO_LINK_JOINTS, no_acc)],
+            "/arm_controller/joint_trajectory": [trajectory_cdr(["joint2", "joint1", "gripper"], swapped)],
+        },
+        states=trajectory_states(TWO_LINK_JOINTS, 5),
+    )
     _, text, out = run(tmp_path, bag)
     topics = topics_of(out)
     assert topics["/inverse_dynamics/joint_trajectory"] == (TRAJECTORY, 1)  # the one without accelerations: none
@@ -191,7 +234,10 @@ def test_process_fills_the_efforts_of_a_bags_trajectories(tmp_path, arm):
     q, qd, qdd = (np.array([r[k] for r in rows]) for k in range(3))
     expected = arm.inverse_dynamics(q, qd, qdd).total
     ts = typestore()
-    for topic, cols in (("/inverse_dynamics/joint_trajectory", [0, 1]), ("/inverse_dynamics/arm_controller/joint_trajectory", [1, 0])):
+    for topic, cols in (
+        ("/inverse_dynamics/joint_trajectory", [0, 1]),
+        ("/inverse_dynamics/arm_controller/joint_trajectory", [1, 0]),
+    ):
         ((_, data),) = read_topic(out, topic)
         msg = ts.deserialize_cdr(data, TRAJECTORY)
         effort = np.array([p.effort for p in msg.points])
@@ -254,8 +300,23 @@ def mcap_records(path: Path) -> tuple[dict[int, tuple[str, str, str]], dict[int,
     return schemas, channels
 
 
-PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-              "int64", "uint64", "string", "wstring"}
+PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 
 
 def normalised(text: str, package: str) -> list[str]:
@@ -286,15 +347,23 @@ def test_the_mcap_output_carries_the_ros2_message_definitions_plotjuggler_and_fo
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     rows = [([0.1, 0.2], [0.3, 0.4], [0.5, 0.6])]
-    bag = write_trajectories(tmp_path / "in", {"/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows)]},
-                             states=trajectory_states(TWO_LINK_JOINTS, 20))
+    bag = write_trajectories(
+        tmp_path / "in",
+        {"/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows)]},
+        states=trajectory_states(TWO_LINK_JOINTS, 20),
+    )
     _, _, out = run(tmp_path, bag, mass_matrix=True)
     (mcap,) = out.glob("*.mcap")
     schemas, channels = mcap_records(mcap)
     by_topic = {topic: (schemas[sid], encoding) for sid, topic, encoding in channels.values()}
-    expected = {"/effort_commands": "std_msgs/msg/Float64MultiArray", "/inverse_dynamics/mass_matrix":
-                "std_msgs/msg/Float64MultiArray", "/inverse_dynamics/joint_trajectory": TRAJECTORY}
-    expected |= {f"/inverse_dynamics/{t}": "sensor_msgs/msg/JointState" for t in ("torques", "inertia", "coriolis", "gravity")}
+    expected = {
+        "/effort_commands": "std_msgs/msg/Float64MultiArray",
+        "/inverse_dynamics/mass_matrix": "std_msgs/msg/Float64MultiArray",
+        "/inverse_dynamics/joint_trajectory": TRAJECTORY,
+    }
+    expected |= {
+        f"/inverse_dynamics/{t}": "sensor_msgs/msg/JointState" for t in ("torques", "inertia", "coriolis", "gravity")
+    }
     assert {t: s[0][0] for t, s in by_topic.items()} == expected
     for topic, ((name, encoding, text), message_encoding) in by_topic.items():
         assert encoding == "ros2msg" and message_encoding == "cdr", topic
@@ -304,10 +373,16 @@ def test_the_mcap_output_carries_the_ros2_message_definitions_plotjuggler_and_fo
             head, _, body = section.partition("\n")
             assert head.startswith("MSG: ")
             parts[head[5:]] = body
-        needed = {"sensor_msgs/msg/JointState": {"std_msgs/Header", "builtin_interfaces/Time"},
-                  TRAJECTORY: {"std_msgs/Header", "builtin_interfaces/Time", "trajectory_msgs/JointTrajectoryPoint",
-                               "builtin_interfaces/Duration"},
-                  "std_msgs/msg/Float64MultiArray": {"std_msgs/MultiArrayLayout", "std_msgs/MultiArrayDimension"}}[name]
+        needed = {
+            "sensor_msgs/msg/JointState": {"std_msgs/Header", "builtin_interfaces/Time"},
+            TRAJECTORY: {
+                "std_msgs/Header",
+                "builtin_interfaces/Time",
+                "trajectory_msgs/JointTrajectoryPoint",
+                "builtin_interfaces/Duration",
+            },
+            "std_msgs/msg/Float64MultiArray": {"std_msgs/MultiArrayLayout", "std_msgs/MultiArrayDimension"},
+        }[name]
         assert set(parts) == {name} | needed, topic  # every type it uses, and no other
         for part, body in parts.items():  # each one is the ROS 2 installation's own .msg file
             package = part.split("/")[0]

@@ -21,12 +21,23 @@ from robot_dynamics.bags.inspect import Latest, render
 from robot_dynamics.ros.processes import ManagedProcess
 
 Q, QD, QDD = [0.3, -0.7], [1.0, 2.0], [0.5, -0.5]
-OUTPUT_TOPICS = ["/inverse_dynamics/torques", "/inverse_dynamics/inertia", "/inverse_dynamics/coriolis", "/inverse_dynamics/gravity"]
+OUTPUT_TOPICS = [
+    "/inverse_dynamics/torques",
+    "/inverse_dynamics/inertia",
+    "/inverse_dynamics/coriolis",
+    "/inverse_dynamics/gravity",
+]
 
 
 def _joint_state(names, position=(), velocity=(), effort=(), sec=12, nanosec=500_000_000):
     stamp = SimpleNamespace(sec=sec, nanosec=nanosec)
-    return SimpleNamespace(header=SimpleNamespace(stamp=stamp), name=list(names), position=list(position), velocity=list(velocity), effort=list(effort))
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=stamp),
+        name=list(names),
+        position=list(position),
+        velocity=list(velocity),
+        effort=list(effort),
+    )
 
 
 def test_the_table_shows_each_term_their_sum_the_command_and_marks_clamps():

@@ -498,8 +498,14 @@ def test_process_writes_the_drive_term_and_the_armature_in_the_mass_matrix(tmp_p
     drives = tmp_path / "drives.yaml"
     drives.write_text("drives:\n  joint6: {gear_ratio: 20, armature: 0.01, coulomb: [0.02, 0.03]}\n")
     out = tmp_path / "out"
-    result = subprocess.run(cli_command("process", str(bag), "--model", str(puma), "--drive-file", str(drives),
-                                        "--mass-matrix", "-o", str(out)), capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        cli_command(
+            "process", str(bag), "--model", str(puma), "--drive-file", str(drives), "--mass-matrix", "-o", str(out)
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     model = load_model(puma, drives=drives)
     q, qd, qdd = (np.array([getattr(s, f) for s in states], dtype=float) for f in ("position", "velocity", "effort"))
@@ -509,17 +515,31 @@ def test_process_writes_the_drive_term_and_the_armature_in_the_mass_matrix(tmp_p
     assert np.array_equal(_efforts(out, "/inverse_dynamics/torques"), terms.total)
     from std_msgs.msg import Float64MultiArray
 
-    D = np.array([np.asarray(m.data).reshape(6, 6) for _, m in rclpy_messages(out, "/inverse_dynamics/mass_matrix",
-                                                                               Float64MultiArray)])
+    D = np.array(
+        [
+            np.asarray(m.data).reshape(6, 6)
+            for _, m in rclpy_messages(out, "/inverse_dynamics/mass_matrix", Float64MultiArray)
+        ]
+    )
     np.testing.assert_array_equal(D, model.mass_matrix(q, armature=True))
     odd = tmp_path / "odd.yaml"
-    odd.write_text("gravity: [0, 0, -9.81]\njoints: [{name: joint1, type: revolute, link: {mass: 1, inertia: "
-                   "[1, 0, 0, 1, 0, 5]}}]\n")
-    lenient = subprocess.run(cli_command("process", str(bag), "--model", str(odd), "-o", str(tmp_path / "o1")),
-                             capture_output=True, text=True, timeout=120)
+    odd.write_text(
+        "gravity: [0, 0, -9.81]\njoints: [{name: joint1, type: revolute, link: {mass: 1, inertia: "
+        "[1, 0, 0, 1, 0, 5]}}]\n"
+    )
+    lenient = subprocess.run(
+        cli_command("process", str(bag), "--model", str(odd), "-o", str(tmp_path / "o1")),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert lenient.returncode == 0 and "warning: " in lenient.stderr and "triangle inequality" in lenient.stderr
-    strict = subprocess.run(cli_command("process", str(bag), "--model", str(odd), "--strict-inertia", "-o",
-                                        str(tmp_path / "o2")), capture_output=True, text=True, timeout=120)
+    strict = subprocess.run(
+        cli_command("process", str(bag), "--model", str(odd), "--strict-inertia", "-o", str(tmp_path / "o2")),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = strict.stderr.strip().splitlines()
     assert strict.returncode == 2 and len(lines) == 1 and "inertia not physically valid" in lines[0], strict.stderr
     assert not (tmp_path / "o2").exists()

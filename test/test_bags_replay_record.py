@@ -69,7 +69,9 @@ def _replay(ros: RosEnv, bag: Path, *args: str) -> ManagedProcess:
     return _tool(ros, "replay", "replay", str(bag), "--wait-for-subscribers", str(DEADLINE), *args).start()
 
 
-def _bag(tmp_path: Path, n: int = 60, rate_hz: float = 50.0, storage: str = "sqlite3", name: str = "in") -> tuple[Path, list]:
+def _bag(
+    tmp_path: Path, n: int = 60, rate_hz: float = 50.0, storage: str = "sqlite3", name: str = "in"
+) -> tuple[Path, list]:
     states = trajectory_states(TWO_LINK_JOINTS, n, rate_hz=rate_hz)
     return write_bag(tmp_path / name, states, storage), states
 
@@ -88,7 +90,9 @@ def test_replay_then_record_round_trip_keeps_every_message_byte_for_byte(ros_env
         assert _stop(recorder) == 0
     finally:
         recorder.stop()
-    assert [d for _, d in read_topic(tmp_path / "rec", "/joint_states")] == [d for _, d in read_topic(bag, "/joint_states")]
+    assert [d for _, d in read_topic(tmp_path / "rec", "/joint_states")] == [
+        d for _, d in read_topic(bag, "/joint_states")
+    ]
     assert "wrote 60 messages" in recorder.output()
 
 
@@ -122,7 +126,9 @@ def test_replay_start_offset_remap_and_clock(ros_env, tmp_path):
     bag, states = _bag(tmp_path, n=60, rate_hz=50.0)
     recorder = _record(ros_env, tmp_path / "rec", "/robot/joint_states", "/clock")
     try:
-        player = _replay(ros_env, bag, "--start", "0.5", "--remap", "/joint_states:=/robot/joint_states", "--clock", "50")
+        player = _replay(
+            ros_env, bag, "--start", "0.5", "--remap", "/joint_states:=/robot/joint_states", "--clock", "50"
+        )
         assert _wait_exit(player) == 0, player.output()
         time.sleep(0.5)
         assert _stop(recorder) == 0
@@ -161,9 +167,11 @@ def test_replay_loop_runs_until_a_stop_signal_and_record_stops_cleanly(ros_env, 
 
 def test_replay_and_record_refuse_bad_arguments_in_one_line(ros_env, tmp_path):
     bag, _ = _bag(tmp_path)
-    for args, text in ((("replay", str(bag), "--topic", "/nope"), "topic /nope is not in"),
-                       (("replay", str(tmp_path / "missing")), "no such bag"),
-                       (("record", "-o", str(bag)), "nothing to record")):
+    for args, text in (
+        (("replay", str(bag), "--topic", "/nope"), "topic /nope is not in"),
+        (("replay", str(tmp_path / "missing")), "no such bag"),
+        (("record", "-o", str(bag)), "nothing to record"),
+    ):
         proc = _tool(ros_env, "bad", *args).start()
         assert _wait_exit(proc) == 2
         lines = proc.output().strip().splitlines()
@@ -171,7 +179,13 @@ def test_replay_and_record_refuse_bad_arguments_in_one_line(ros_env, tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------- process ≡ the node
-OUTPUTS = ("/effort_commands", "/inverse_dynamics/torques", "/inverse_dynamics/inertia", "/inverse_dynamics/coriolis", "/inverse_dynamics/gravity")
+OUTPUTS = (
+    "/effort_commands",
+    "/inverse_dynamics/torques",
+    "/inverse_dynamics/inertia",
+    "/inverse_dynamics/coriolis",
+    "/inverse_dynamics/gravity",
+)
 
 
 def test_process_output_equals_the_running_nodes_fed_the_same_bag_through_replay(ros_env, tmp_path):
@@ -184,8 +198,11 @@ def test_process_output_equals_the_running_nodes_fed_the_same_bag_through_replay
         s.effort = 300.0 * np.asarray(s.effort)  # beyond the effort limits: clamped
     bag = write_bag(tmp_path / "in", states, "mcap")
     params = tmp_path / "panda.yaml"
-    params.write_text(f"/**:\n  ros__parameters:\n    model_file: {panda_urdf()}\n    tip_link: panda_hand\n"
-                      "    acceleration_source: message\n    clamp_to_effort_limits: true\n    qos:\n      input:\n        depth: 200\n")
+    params.write_text(
+        f"/**:\n  ros__parameters:\n    model_file: {panda_urdf()}\n    tip_link: panda_hand\n"
+        "    acceleration_source: message\n    clamp_to_effort_limits: true\n"
+        "    qos:\n      input:\n        depth: 200\n"
+    )
     node = ros_env.node("panda", ["--params-file", str(params)]).start()
     recorder = _record(ros_env, tmp_path / "rec", *OUTPUTS)
     try:

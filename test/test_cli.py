@@ -17,7 +17,10 @@ TWO_LINK = robot_dynamics.default_model_path()
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (["--plot", "{tmp}/missing/x.png"], "cannot write the plot .*missing/x.png: the folder .*missing does not exist"),
+        (
+            ["--plot", "{tmp}/missing/x.png"],
+            "cannot write the plot .*missing/x.png: the folder .*missing does not exist",
+        ),
         (["--plot", "{tmp}"], "it is a folder"),
     ],
 )

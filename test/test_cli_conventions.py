@@ -48,16 +48,22 @@ def test_help_and_version_load_none_of_the_heavy_modules(args):
 
 
 def test_the_nodes_help_lists_parameters_with_defaults_and_topics_and_loads_nothing_heavy():
-    code = ("import sys\nfrom robot_dynamics.ros.executable import main\nassert main(['inverse_dynamics_node', "
-            f"'--help']) == 0\nprint(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    code = (
+        "import sys\nfrom robot_dynamics.ros.executable import main\nassert main(['inverse_dynamics_node', "
+        f"'--help']) == 0\nprint(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert out.strip().splitlines()[-1] == "[]"
-    for needle in ("command_terms = ['inertia', 'coriolis', 'gravity', 'friction', 'external', 'drive']",
-                   "input_timeout = 0.0", "timeout_policy = 'gravity'  [string, runtime; hold | gravity | zero | stop]",
-                   "joint_trajectory (input)", "~/joint_trajectory  [trajectory_msgs/msg/JointTrajectory",
-                   "effort_commands  [std_msgs/msg/Float64MultiArray"):
+    for needle in (
+        "command_terms = ['inertia', 'coriolis', 'gravity', 'friction', 'external', 'drive']",
+        "input_timeout = 0.0",
+        "timeout_policy = 'gravity'  [string, runtime; hold | gravity | zero | stop]",
+        "joint_trajectory (input)",
+        "~/joint_trajectory  [trajectory_msgs/msg/JointTrajectory",
+        "effort_commands  [std_msgs/msg/Float64MultiArray",
+    ):
         assert needle in out, needle
 
 
@@ -140,12 +146,21 @@ def test_annotate_takes_the_csv_process_writes(tmp_path):
 @pytest.mark.parametrize(
     ("text", "suffix", "needle"),
     [
-        ("joint_names: [joint1, joint2]\npoints:\n- {positions: [0, 0], velocities: [0, 0]}\n", ".yaml",
-         "point 0 has 0 accelerations for 2 joint names"),
-        ("position.joint1,position.joint2,velocity.joint1,velocity.joint2\n0,0,0,0\n", ".csv",
-         "no acceleration.joint1 column"),
-        ("joint_names: [joint1]\npoints:\n- {positions: [0], velocities: [0], accelerations: [0]}\n", ".yaml",
-         "'joint2' not in the message"),
+        (
+            "joint_names: [joint1, joint2]\npoints:\n- {positions: [0, 0], velocities: [0, 0]}\n",
+            ".yaml",
+            "point 0 has 0 accelerations for 2 joint names",
+        ),
+        (
+            "position.joint1,position.joint2,velocity.joint1,velocity.joint2\n0,0,0,0\n",
+            ".csv",
+            "no acceleration.joint1 column",
+        ),
+        (
+            "joint_names: [joint1]\npoints:\n- {positions: [0], velocities: [0], accelerations: [0]}\n",
+            ".yaml",
+            "'joint2' not in the message",
+        ),
         ("joint_names: [joint1, joint2]\npoints: []\n", ".yaml", "a trajectory with no points"),
         ("points: 3\n", ".yaml", "expected a JointTrajectory with joint_names and points"),
         ("[1, 2", ".yaml", "not YAML"),
@@ -177,8 +192,13 @@ def test_inspect_refuses_a_namespace_that_is_not_one(capsys):
 
 
 def test_inspect_once_stopped_before_its_table_is_an_interruption(ros_env):
-    process = subprocess.Popen(cli_command("inspect", "--namespace", "/nobody_here", "--once"), env=ros_env.env,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        cli_command("inspect", "--namespace", "/nobody_here", "--once"),
+        env=ros_env.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         time.sleep(3.0)  # let it start (no timing is measured: it waits for a table that never comes)
         process.send_signal(signal.SIGINT)

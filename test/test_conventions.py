@@ -36,8 +36,9 @@ def test_the_command_is_the_sum_of_the_chosen_terms_in_both_paths(arm, terms):
     rng = np.random.default_rng(5)
     q, qd, qdd = (rng.uniform(-2, 2, (20, 2)) for _ in range(3))
     settings = PipelineSettings(command_terms=tuple(t for t in TERMS if t in terms), clamp_to_effort_limits=False)
-    batch = FeedforwardPipeline(arm, ["joint2", "joint1"], settings).evaluate_batch(batch_of(["joint1", "joint2"], q,
-                                                                                              qd, qdd), Tally())
+    batch = FeedforwardPipeline(arm, ["joint2", "joint1"], settings).evaluate_batch(
+        batch_of(["joint1", "joint2"], q, qd, qdd), Tally()
+    )
     ref = arm.inverse_dynamics(q, qd, qdd)
     expected = sum(getattr(ref, t) for t in terms)[:, [1, 0]]
     assert np.allclose(batch.command, expected, atol=1e-12, rtol=0)
@@ -53,19 +54,30 @@ def test_the_command_is_the_sum_of_the_chosen_terms_in_both_paths(arm, terms):
 def test_a_gravity_command_is_clamped_like_every_command():
     panda = load_model(panda_urdf(), tip_link="panda_hand")
     joints = list(reversed(panda.joint_names))
-    p = FeedforwardPipeline(panda.with_gravity([0.0, 0.0, -100.0]), joints,
-                            PipelineSettings(command_terms=("gravity",)))
+    p = FeedforwardPipeline(
+        panda.with_gravity([0.0, 0.0, -100.0]), joints, PipelineSettings(command_terms=("gravity",))
+    )
     q = np.full((1, 7), 0.4)
     ev = p.evaluate_states(q, np.zeros((1, 7)), np.zeros((1, 7)), Tally())
     assert np.all(np.abs(ev.command) <= panda.effort_limits[::-1]) and ev.clamped.any()
     assert np.array_equal(p.gravity_command(q[0]), ev.command[0])
-    assert np.allclose(ev.terms.gravity, panda.with_gravity([0.0, 0.0, -100.0]).inverse_dynamics(
-        q[0], q[0] * 0, q[0] * 0).gravity[::-1], atol=1e-12, rtol=0)
+    assert np.allclose(
+        ev.terms.gravity,
+        panda.with_gravity([0.0, 0.0, -100.0]).inverse_dynamics(q[0], q[0] * 0, q[0] * 0).gravity[::-1],
+        atol=1e-12,
+        rtol=0,
+    )
 
 
-@pytest.mark.parametrize(("value", "needle"), [((), "none given"), (("gravity", "gravity"), "a name repeated"),
-                                                (("gravity", "magnetism"), "unknown 'magnetism'"),
-                                                ("gravity", "must be a list of strings")])
+@pytest.mark.parametrize(
+    ("value", "needle"),
+    [
+        ((), "none given"),
+        (("gravity", "gravity"), "a name repeated"),
+        (("gravity", "magnetism"), "unknown 'magnetism'"),
+        ("gravity", "must be a list of strings"),
+    ],
+)
 def test_command_terms_are_validated(value, needle):
     with pytest.raises(ConfigError, match=needle):
         configure({"command_terms": value})
@@ -77,9 +89,14 @@ def test_the_settings_take_the_terms_in_the_models_order():
     assert configure({}).settings().all_terms
 
 
-@pytest.mark.parametrize(("name", "value", "needle"), [("input_timeout", -1.0, "within 0"),
-                                                        ("timeout_policy", "panic", "hold, gravity, zero, stop"),
-                                                        ("timeout_period", 0.0, "within 0.001")])
+@pytest.mark.parametrize(
+    ("name", "value", "needle"),
+    [
+        ("input_timeout", -1.0, "within 0"),
+        ("timeout_policy", "panic", "hold, gravity, zero, stop"),
+        ("timeout_period", 0.0, "within 0.001"),
+    ],
+)
 def test_timeout_parameters_are_validated(name, value, needle):
     with pytest.raises(ConfigError, match=needle):
         configure({name: value})
@@ -107,14 +124,22 @@ def test_efforts_a_trajectory_gave_for_other_joints_are_kept(arm):
 @pytest.mark.parametrize(
     ("names", "rows", "reason", "needle"),
     [
-        (["joint1", "joint2"], [([0, 0], [0, 0], [0, 0]), ([0, 0], [0, 0], [])], Reason.WRONG_LENGTH,
-         "point 1 has 0 accelerations for 2 joint names (q̈ comes from the points' accelerations"),
+        (
+            ["joint1", "joint2"],
+            [([0, 0], [0, 0], [0, 0]), ([0, 0], [0, 0], [])],
+            Reason.WRONG_LENGTH,
+            "point 1 has 0 accelerations for 2 joint names (q̈ comes from the points' accelerations",
+        ),
         (["joint1", "joint2"], [([0, 0], [], [0, 0])], Reason.WRONG_LENGTH, "point 0 has 0 velocities"),
         (["joint1", "joint2"], [], Reason.EMPTY, "no points"),
         (["joint1"], [([0], [0], [0])], Reason.MISSING_JOINT, "'joint2' not in the message"),
         (["joint1", "joint1"], [([0, 0], [0, 0], [0, 0])], Reason.DUPLICATE_NAME, "'joint1' appear more than once"),
-        (["joint1", "joint2"], [([0, 0], [0, 0], [0, 0]), ([0, 0], [np.inf, 0], [0, 0])], Reason.NON_FINITE,
-         "point 1: velocities of 'joint1' is NaN or Inf"),
+        (
+            ["joint1", "joint2"],
+            [([0, 0], [0, 0], [0, 0]), ([0, 0], [np.inf, 0], [0, 0])],
+            Reason.NON_FINITE,
+            "point 1: velocities of 'joint1' is NaN or Inf",
+        ),
         (["joint1", "joint2"], [([0, 0], [1e200, 0], [0, 0])], Reason.NON_FINITE_RESULT, "point 0: the model's τ"),
     ],
 )

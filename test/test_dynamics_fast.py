@@ -172,7 +172,11 @@ def test_feedforward_kernel_adds_friction_and_the_wrench_as_the_reference_does(f
     for name in ("inertia", "coriolis", "gravity", "friction", "external", "total"):
         assert_close(getattr(fast_terms, name), getattr(reference, name), what=name)
     # joints 2 and 5 have no friction: exactly +0.0, not the −0.0 that 0 · (−q̇) would give
-    assert fast_terms.friction[1] == 0.0 and fast_terms.friction[4] == 0.0 and not np.signbit(fast_terms.friction[[1, 4]]).any()
+    assert (
+        fast_terms.friction[1] == 0.0
+        and fast_terms.friction[4] == 0.0
+        and not np.signbit(fast_terms.friction[[1, 4]]).any()
+    )
     added = fast_terms.inertia + fast_terms.coriolis + fast_terms.gravity + fast_terms.friction + fast_terms.external
     np.testing.assert_array_equal(fast_terms.total, added)  # Terms' own order of addition
     np.testing.assert_array_equal(model.external_term(q), fast_terms.external)  # the public call gives the same bits
@@ -193,8 +197,11 @@ def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
 
 def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
     model = chain_model(14, 3)
-    with pytest.raises(ModelError, match=r"friction must be \(3, 3\), the wrench \(7,\) and the drives \(3, 4\), got "
-                                         r"\(2, 3\)"):
+    with pytest.raises(
+        ModelError,
+        match=r"friction must be \(3, 3\), the wrench \(7,\) and the drives \(3, 4\), got "
+        r"\(2, 3\)",
+    ):
         fast.Kernel.of(model.chain, np.zeros((2, 3)), np.zeros(7))
     with pytest.raises(ModelError, match=r"got \(3, 3\), \(6,\) and \(3, 4\)"):
         fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(6))

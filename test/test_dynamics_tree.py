@@ -40,16 +40,27 @@ def random_tree(seed: int, loaded: bool = True) -> RobotModel:
         Branch(following(random_joint(rng, "b2"), "free", rng), random_body(rng), "b1"),
         Branch(following(random_joint(rng, "b3"), "c4", rng), random_body(rng), None),
     )
-    model = RobotModel(chain, [random_body(rng) for _ in chain], branches=branches, gravity=rng.normal(size=3) * 5,
-                       tip=transform(random_rotation(rng), rng.uniform(-0.2, 0.2, 3)), source=f"<random tree {seed}>")
+    model = RobotModel(
+        chain,
+        [random_body(rng) for _ in chain],
+        branches=branches,
+        gravity=rng.normal(size=3) * 5,
+        tip=transform(random_rotation(rng), rng.uniform(-0.2, 0.2, 3)),
+        source=f"<random tree {seed}>",
+    )
     if not loaded:
         return model
     n = model.dof
     model = model.with_friction(rng.uniform(0, 0.5, n), rng.uniform(0, 0.5, n), smoothing=0.05)
     model = model.with_wrench(rng.normal(size=3), rng.normal(size=3), "tip" if seed % 2 else "base")
-    return model.with_drives(gear_ratio=rng.uniform(-100, 100, n), rotor_inertia=rng.uniform(0, 1e-4, n),
-                             armature=rng.uniform(0, 0.1, n), viscous=rng.uniform(0, 1e-3, n),
-                             coulomb_positive=rng.uniform(0, 0.02, n), coulomb_negative=rng.uniform(0, 0.02, n))
+    return model.with_drives(
+        gear_ratio=rng.uniform(-100, 100, n),
+        rotor_inertia=rng.uniform(0, 1e-4, n),
+        armature=rng.uniform(0, 0.1, n),
+        viscous=rng.uniform(0, 1e-3, n),
+        coulomb_positive=rng.uniform(0, 0.02, n),
+        coulomb_negative=rng.uniform(0, 0.02, n),
+    )
 
 
 def state(seed: int, n: int, batch: int | None = None):
@@ -145,8 +156,9 @@ def test_a_model_without_drives_has_a_zero_drive_term_and_its_total_is_unchanged
     q, qd, qdd = state(2, model.dof)
     terms = model.inverse_dynamics(q, qd, qdd)
     assert not terms.drive.any() and not model.drives.active
-    np.testing.assert_array_equal(terms.total, terms.inertia + terms.coriolis + terms.gravity + terms.friction
-                                  + terms.external)
+    np.testing.assert_array_equal(
+        terms.total, terms.inertia + terms.coriolis + terms.gravity + terms.friction + terms.external
+    )
     assert model.with_drives(gear_ratio=30.0).inverse_dynamics(q, qd, qdd).total.tobytes() == terms.total.tobytes()
 
 
@@ -154,9 +166,18 @@ def test_drives_of_a_plain_chain_in_the_kernel_are_numpys():
     from chains import random_model
 
     rng = np.random.default_rng(9)
-    model = random_model(rng, 6).with_friction(smoothing=0.05).with_drives(
-        gear_ratio=[-60, 100, 50, -70, 80, 90], rotor_inertia=2e-4, armature=[0, 0.1, 0, 0.2, 0, 0],
-        viscous=1e-3, coulomb_positive=[0.4, 0.1, 0.1, 0.01, 0.01, 0.0], coulomb_negative=[0.43, 0.07, 0.1, 0.02, 0, 0])
+    model = (
+        random_model(rng, 6)
+        .with_friction(smoothing=0.05)
+        .with_drives(
+            gear_ratio=[-60, 100, 50, -70, 80, 90],
+            rotor_inertia=2e-4,
+            armature=[0, 0.1, 0, 0.2, 0, 0],
+            viscous=1e-3,
+            coulomb_positive=[0.4, 0.1, 0.1, 0.01, 0.01, 0.0],
+            coulomb_negative=[0.43, 0.07, 0.1, 0.02, 0, 0],
+        )
+    )
     q, qd, qdd = rng.uniform(-2, 2, (3, 20, 6))
     qd[:, 0] = np.linspace(-0.1, 0.1, 20)  # through the smoothing band, both directions
     fast_terms, reference = model.inverse_dynamics(q, qd, qdd), model.inverse_dynamics(q, qd, qdd, method="explicit")
@@ -179,8 +200,11 @@ def test_drives_of_a_plain_chain_in_the_kernel_are_numpys():
         (lambda m: m.with_drives(armature=-0.1), r"drive.armature must be ≥ 0, got -0.1 for joint 'c0'"),
         (lambda m: m.with_drives(gear_ratio=[1, 2, 0, 4, 5]), r"drive.gear_ratio must not be 0 \(joint 'c3'\)"),
         (lambda m: m.with_drives(viscous=[1, 2]), r"drive.viscous must be a list of 5 numbers, got shape \(2,\)"),
-        (lambda m: m.with_drives(coulomb_negative=[0, 0, 0, 0, -1]), r"coulomb_negative must be ≥ 0, got -1 for "
-                                                                     r"joint 'free' \(a magnitude"),
+        (
+            lambda m: m.with_drives(coulomb_negative=[0, 0, 0, 0, -1]),
+            r"coulomb_negative must be ≥ 0, got -1 for "
+            r"joint 'free' \(a magnitude",
+        ),
         (lambda m: m.with_drives(rotor_inertia=np.nan), r"drive.rotor_inertia must be finite"),
     ],
 )
@@ -197,13 +221,20 @@ def test_a_linkage_that_cannot_be_is_refused():
     body = random_body(rng)
     cases = [
         (dict(branches=(Branch(c, body, "nowhere"),)), r"branch joint 'c' hangs on 'nowhere', which is not a joint"),
-        (dict(branches=(Branch(c, body, "d"), Branch(d, body, "a"))), r"'c' hangs on 'd', which is not a joint of the "
-                                                                       r"chain or of an earlier branch"),
+        (
+            dict(branches=(Branch(c, body, "d"), Branch(d, body, "a"))),
+            r"'c' hangs on 'd', which is not a joint of the "
+            r"chain or of an earlier branch",
+        ),
         (dict(joints=[a, following(b, "ghost", rng)]), r"joint 'b' mimics 'ghost', which is not a joint of the model"),
-        (dict(joints=[a, following(b, "a", rng)], branches=(Branch(following(c, "b", rng), body, "b"),)),
-         r"joint 'c' mimics 'b', which is a mimic joint itself"),
-        (dict(joints=[a, b], branches=(Branch(Joint.of("a", 0, [0, 0, 1], np.eye(4), np.eye(4)), body, None),)),
-         r"duplicate joint names in \['a', 'b', 'a'\]"),
+        (
+            dict(joints=[a, following(b, "a", rng)], branches=(Branch(following(c, "b", rng), body, "b"),)),
+            r"joint 'c' mimics 'b', which is a mimic joint itself",
+        ),
+        (
+            dict(joints=[a, b], branches=(Branch(Joint.of("a", 0, [0, 0, 1], np.eye(4), np.eye(4)), body, None),)),
+            r"duplicate joint names in \['a', 'b', 'a'\]",
+        ),
     ]
     for changes, message in cases:
         settings = dict(joints=[a, b], bodies=[body, body])

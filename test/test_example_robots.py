@@ -33,8 +33,12 @@ REFUSED = {
 }
 # Load with a warning about a physically invalid inertia on the chain (each named link, and what is violated).
 INERTIA_WARNINGS = {
-    "alex_description/urdf/alex_psyonic_hands.urdf": ["RightPsyonicAbilityBaseLink", "Right_thumb_base",
-                                                      "LeftPsyonicAbilityBaseLink", "Left_thumb_base"],
+    "alex_description/urdf/alex_psyonic_hands.urdf": [
+        "RightPsyonicAbilityBaseLink",
+        "Right_thumb_base",
+        "LeftPsyonicAbilityBaseLink",
+        "Left_thumb_base",
+    ],
     "allegro_hand_description/urdf/allegro_left_hand.urdf": ["link_11.0"],
     "allegro_hand_description/urdf/allegro_right_hand.urdf": ["link_3.0"],
     "hyq_description/robots/hyq_no_sensors.urdf": ["lf_foot"],
@@ -203,8 +207,11 @@ def test_every_robot_pinocchio_reads_loads_and_agrees(relative):
 def test_strict_inertia_refuses_what_otherwise_loads_with_a_warning():
     relative = "allegro_hand_description/urdf/allegro_left_hand.urdf"
     path = robots_dir() / relative
-    with pytest.raises(ModelError, match=r"link 'link_11.0' <inertial>: inertia not physically valid: principal "
-                                         r"moments .* break the triangle inequality"):
+    with pytest.raises(
+        ModelError,
+        match=r"link 'link_11.0' <inertial>: inertia not physically valid: principal "
+        r"moments .* break the triangle inequality",
+    ):
         load_model(path, tip_link=Xml(path).deepest_leaf(), strict_inertia=True)
 
 

@@ -391,7 +391,10 @@ def test_the_serialized_path_reads_big_endian_and_rejects_what_is_no_jointstate(
 
 
 def test_the_serialized_path_reads_strings_as_rclpy_does(arm):
-    """A NUL inside a name ends it, and a name that is not UTF-8 reads as in rclpy (U+FFFD): the same verdict either way."""
+    """A NUL inside a name ends it, and a name that is not UTF-8 reads as in rclpy (U+FFFD).
+
+    The same verdict either way.
+    """
     p = FeedforwardPipeline(arm)
     raw = bytearray(raw_of(state_msg(ARM_JOINTS, [0.3, -0.7], [1.1, -0.4], [0.5, 2.0])))
     with_nul = bytearray(raw)

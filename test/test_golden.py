@@ -4,8 +4,9 @@ The reference (`golden/outputs.json.gz`) was recorded by this module with `RECOR
 before the feedforward pipeline moved out of the ROS layer. Both robots, every acceleration source, with and
 without friction, wrench and payload: the same input stream (joints shuffled, an extra joint, a NaN message, a
 stamp that goes back) goes to a node process over DDS and, as a bag, through `robot-dynamics process`; every output
-topic's messages must be exactly the recorded ones, every field bit for bit (compared as CDR with zero padding). Only the external interfaces are used (the
-executable, its parameters file, the topics, the CLI), so the test survives any change inside.
+topic's messages must be exactly the recorded ones, every field bit for bit (compared as CDR with zero padding).
+Only the external interfaces are used (the executable, its parameters file, the topics, the CLI), so the test
+survives any change inside.
 
 To re-record after an intentional change of output: `RECORD_GOLDEN=1 ./dev test test/test_golden.py`.
 """
@@ -56,19 +57,30 @@ def configurations() -> dict[str, dict[str, Any]]:
                 if robot == "two_link":
                     params: dict[str, Any] = {"model_file": str(TWO_LINK)}
                 else:
-                    params = {"model_file": PANDA_URI, "base_link": "panda_link0", "tip_link": "panda_hand",
-                              "joints": PANDA_JOINTS[::-1]}
+                    params = {
+                        "model_file": PANDA_URI,
+                        "base_link": "panda_link0",
+                        "tip_link": "panda_hand",
+                        "joints": PANDA_JOINTS[::-1],
+                    }
                 params.update(acceleration_source=source, publish_mass_matrix=True, clamp_to_effort_limits=True)
                 params["max_input_delay"] = 0.0  # the stream's stamps are a clock of its own, not the node's
                 params["differentiation.cutoff_frequency"] = 20.0
                 if loaded:
                     n = 2 if robot == "two_link" else 7
-                    params.update({
-                        "friction.viscous": [0.1 + 0.05 * k for k in range(n)], "friction.coulomb": [0.5],
-                        "friction.smoothing": 0.01, "wrench.force": [1.0, -2.0, 3.0], "wrench.torque": [0.1, 0.2, -0.3],
-                        "wrench.frame": "base" if robot == "two_link" else "tip", "payload.mass": 1.2,
-                        "payload.com": [0.01, 0.0, 0.05], "payload.inertia": [2e-3, 0.0, 1e-4, 3e-3, 0.0, 1e-3],
-                    })
+                    params.update(
+                        {
+                            "friction.viscous": [0.1 + 0.05 * k for k in range(n)],
+                            "friction.coulomb": [0.5],
+                            "friction.smoothing": 0.01,
+                            "wrench.force": [1.0, -2.0, 3.0],
+                            "wrench.torque": [0.1, 0.2, -0.3],
+                            "wrench.frame": "base" if robot == "two_link" else "tip",
+                            "payload.mass": 1.2,
+                            "payload.com": [0.01, 0.0, 0.05],
+                            "payload.inertia": [2e-3, 0.0, 1e-4, 3e-3, 0.0, 1e-3],
+                        }
+                    )
                 out[f"{robot}_{source}_{'loaded' if loaded else 'plain'}"] = params
     return out
 
@@ -95,8 +107,15 @@ def stream(robot: str) -> list[State]:
             stamp = T0 + 38 * NS // 100 + NS // 200  # before message 39's stamp
         if i == 20:
             values[0][1] = np.nan
-        states.append(State(stamp, [all_names[k] for k in perm], *[v[perm] for v in values],
-                            frame_id="base" if i % 2 else "", log_ns=T0 + i * NS // 100))  # bag order = send order
+        states.append(
+            State(
+                stamp,
+                [all_names[k] for k in perm],
+                *[v[perm] for v in values],
+                frame_id="base" if i % 2 else "",
+                log_ns=T0 + i * NS // 100,
+            )
+        )  # bag order = send order
     return states
 
 
@@ -149,9 +168,10 @@ def node_outputs(ros_env: Any, ros_context: Any, tmp_path: Path, configs: dict[s
     processes, publishers, boxes, subs = {}, {}, {}, {}
     try:
         for key, params in configs.items():
-            processes[key] = ros_env.node(f"golden_{key}", ["--params-file", str(params_file(tmp_path / f"{key}.yaml",
-                                                                                               params)),
-                                                            "-r", f"__ns:=/{key}"]).start()
+            processes[key] = ros_env.node(
+                f"golden_{key}",
+                ["--params-file", str(params_file(tmp_path / f"{key}.yaml", params)), "-r", f"__ns:=/{key}"],
+            ).start()
         for key in configs:
             publishers[key] = node.create_publisher(JointState, f"/{key}/joint_states", 10)
             boxes[key] = {q: [] for q in QUANTITIES}
@@ -178,7 +198,9 @@ def node_outputs(ros_env: Any, ros_context: Any, tmp_path: Path, configs: dict[s
 
         def matched(key: str) -> bool:
             wanted = [q for q in QUANTITIES if loaded(key) or q not in ("friction", "external")]
-            return publishers[key].get_subscription_count() > 0 and all(subs[key, q].get_publisher_count() for q in wanted)
+            return publishers[key].get_subscription_count() > 0 and all(
+                subs[key, q].get_publisher_count() for q in wanted
+            )
 
         spin_until(lambda: all(matched(k) for k in configs), 60.0, "every node's topics")
         ts = typestore()
@@ -200,7 +222,7 @@ def node_outputs(ros_env: Any, ros_context: Any, tmp_path: Path, configs: dict[s
             before = {k: len(boxes[k]["effort_commands"]) for k in configs}
             for key in configs:
                 publishers[key].publish(streams[robot_of(key)][i])
-            spin_until(lambda: all(len(boxes[k]["effort_commands"]) > before[k] for k in configs), REJECT_WAIT, "")
+            spin_until(lambda: all(len(boxes[k]["effort_commands"]) > before[k] for k in configs), REJECT_WAIT, "")  # noqa: B023 - called in this iteration
         spin_until(lambda: False, 1.0, "")
         return {key: {q: [canonical(q, m) for m in box[q]] for q in QUANTITIES if box[q]} for key, box in boxes.items()}
     finally:
@@ -213,18 +235,21 @@ def node_outputs(ros_env: Any, ros_context: Any, tmp_path: Path, configs: dict[s
 # ---------------------------------------------------------------------------------------------- process
 def process_outputs(tmp_path: Path, configs: dict[str, dict[str, Any]], env: dict[str, str]) -> dict:
     """`robot-dynamics process` on each config's stream as a bag, two at a time."""
-    bags = {robot: write_bag(tmp_path / f"in_{robot}", [ping(robot), *stream(robot)]) for robot in ("two_link", "panda")}
+    bags = {
+        robot: write_bag(tmp_path / f"in_{robot}", [ping(robot), *stream(robot)]) for robot in ("two_link", "panda")
+    }
     results: dict[str, dict[str, list]] = {}
     keys = list(configs)
     for start in range(0, len(keys), 2):
         running = []
-        for key in keys[start:start + 2]:
+        for key in keys[start : start + 2]:
             robot = robot_of(key)
             params = params_file(tmp_path / f"process_{key}.yaml", configs[key])
             out = tmp_path / f"out_{key}"
             args = cli_command("process", str(bags[robot]), "--params", str(params), "-o", str(out))
-            running.append((key, out, subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                                       text=True)))
+            running.append(
+                (key, out, subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+            )
         for key, out, proc in running:
             text, _ = proc.communicate(timeout=300)
             assert proc.returncode == 0, f"process {key}: {text}"

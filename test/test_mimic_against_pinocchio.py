@@ -34,14 +34,18 @@ def random_mimic_urdf(rng: np.random.Generator, pinocchio_mimic: bool = False) -
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         if mimic:
-            mimic = (f'<mimic joint="{mimic}" multiplier="{fmt(rng.uniform(-2, 2))}" '
-                     f'offset="{fmt(rng.uniform(-0.3, 0.3))}"/>')
+            mimic = (
+                f'<mimic joint="{mimic}" multiplier="{fmt(rng.uniform(-2, 2))}" '
+                f'offset="{fmt(rng.uniform(-0.3, 0.3))}"/>'
+            )
         parts.append(f'<link name="{child}">{random_inertial(rng)}</link>')
         axis_xml = f'<axis xyz="{fmt(axis)}"/>' if kind != "fixed" else ""
         if kind in ("revolute", "prismatic"):  # urdfdom requires limits for these
             axis_xml += '<limit effort="50" lower="-10" upper="10" velocity="5"/>'
-        parts.append(f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-                     f'{random_origin(rng)}{axis_xml}{mimic}</joint>')
+        parts.append(
+            f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f"{random_origin(rng)}{axis_xml}{mimic}</joint>"
+        )
 
     def kind() -> str:
         shares = [0.5, 0.3, 0.2] if continuous else [0.6, 0.4, 0.0]

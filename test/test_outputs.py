@@ -94,7 +94,8 @@ def test_the_table_lists_every_output_once_effort_commands_first():
     assert types["effort_commands"] == types["mass_matrix"] == FLOAT64_MULTI_ARRAY
     assert {types[q] for q in ("torques", *TERMS)} == {JOINT_STATE}
     assert types["joint_trajectory"] == JOINT_TRAJECTORY and [o.when for o in OUTPUTS if o not in PER_INPUT] == [
-        When.TRAJECTORY]
+        When.TRAJECTORY
+    ]
     for o in OUTPUTS:
         assert o.content and (o.topic == "effort_commands" or o.topic == f"~/{o.quantity}")
         cls = MESSAGE_CLASSES[o.msgtype]
@@ -155,11 +156,22 @@ def test_the_nodes_messages_carry_the_cores_numbers(arm):
     assert torques.header.stamp.sec == 42 and torques.header.stamp.nanosec == 17
     assert torques.name == ["joint1", "joint2"]
     assert list(torques.position) == [0.3, -0.7] and list(torques.velocity) == [1.1, -0.4]
-    assert set(out) == {"effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "mass_matrix",
-                        "terms"}
+    assert set(out) == {
+        "effort_commands",
+        "torques",
+        "inertia",
+        "coriolis",
+        "gravity",
+        "friction",
+        "mass_matrix",
+        "terms",
+    }
     terms = out["terms"]
     assert terms.header.stamp == torques.header.stamp and len(terms.name) == 8 * 2
-    assert terms.name[:2] == ["inertia/joint1", "inertia/joint2"] and terms.name[-2:] == ["command/joint1", "command/joint2"]
+    assert terms.name[:2] == ["inertia/joint1", "inertia/joint2"] and terms.name[-2:] == [
+        "command/joint1",
+        "command/joint2",
+    ]
     for k, row in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "drive", "total")):
         assert list(terms.effort[2 * k : 2 * k + 2]) == getattr(ev.terms, row).tolist()
     assert list(terms.effort[14:]) == ev.command.tolist()

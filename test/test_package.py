@@ -16,7 +16,12 @@ SKIP = {".venv", ".git", "build", "install", "log", "__pycache__", ".pytest_cach
 
 def copy_sources(destination: Path) -> None:
     """The checkout without virtualenvs, build trees and caches (colcon writes an egg-info into the source)."""
-    shutil.copytree(ROOT, destination, symlinks=True, ignore=lambda _dir, names: [n for n in names if n in SKIP or n.endswith(".egg-info")])
+    shutil.copytree(
+        ROOT,
+        destination,
+        symlinks=True,
+        ignore=lambda _dir, names: [n for n in names if n in SKIP or n.endswith(".egg-info")],
+    )
 
 
 WORKSPACE = ["--base-paths", "src", "--build-base", "build", "--install-base", "install"]
@@ -29,8 +34,9 @@ COLCON_TEST_SUBSET = "test_cdr or test_conventions"
 def colcon(work: Path, *args: str) -> subprocess.CompletedProcess[str]:
     exe = shutil.which("colcon", path=str(Path(sys.executable).parent)) or shutil.which("colcon") or "colcon"
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    return subprocess.run([exe, "--log-base", "log", *args], cwd=work, env=env, capture_output=True, text=True,
-                          timeout=600)
+    return subprocess.run(
+        [exe, "--log-base", "log", *args], cwd=work, env=env, capture_output=True, text=True, timeout=600
+    )
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +52,9 @@ def test_colcon_test_runs_the_packages_tests_against_its_install(colcon_install)
     import xml.etree.ElementTree as ET
 
     work = colcon_install.parent.parent
-    result = colcon(work, "test", *WORKSPACE, "--packages-select", "robot_dynamics", "--pytest-args", "-k",
-                    COLCON_TEST_SUBSET)
+    result = colcon(
+        work, "test", *WORKSPACE, "--packages-select", "robot_dynamics", "--pytest-args", "-k", COLCON_TEST_SUBSET
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     suites = ET.parse(work / "build" / "robot_dynamics" / "pytest.xml").getroot()
     suite = suites if suites.tag == "testsuite" else suites.find("testsuite")
@@ -56,7 +63,9 @@ def test_colcon_test_runs_the_packages_tests_against_its_install(colcon_install)
     names = {case.get("classname", "") for case in suite.iter("testcase")}
     assert any("test_cdr" in n for n in names) and any("test_conventions" in n for n in names), names
     summary = colcon(work, "test-result", "--test-result-base", "build")
-    assert summary.returncode == 0 and f"{counts['tests']} tests, 0 errors, 0 failures" in summary.stdout, summary.stdout
+    assert summary.returncode == 0 and f"{counts['tests']} tests, 0 errors, 0 failures" in summary.stdout, (
+        summary.stdout
+    )
 
 
 def test_colcon_build_installs_share_config_and_the_ament_index_marker(colcon_install):
@@ -74,7 +83,7 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_install):
 
 
 def test_colcon_build_compiles_the_kernels_into_numbas_cache(colcon_install):
-    """The install step warms numba's disk cache (robot_dynamics.warm), so the node's first start loads, not compiles."""
+    """The install step warms numba's disk cache (robot_dynamics.warm): the node's first start loads, not compiles."""
     site = next((colcon_install / "lib").glob("python3*/site-packages"))
     cached = {p.name.split(".")[0] for p in (site / "robot_dynamics" / "dynamics" / "__pycache__").glob("*.nbi")}
     assert "kernels" in cached, sorted(cached)
@@ -86,8 +95,12 @@ def test_the_installed_package_finds_its_default_model(colcon_install):
     site = next((colcon_install / "lib").glob("python3*/site-packages"))
     code = "import robot_dynamics as r; m = r.load_model(r.default_model_path()); print(m.dof, m.joint_names)"
     result = subprocess.run(
-        [sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(site)}, cwd=site,
-        capture_output=True, text=True, timeout=120,
+        [sys.executable, "-c", code],
+        env={**os.environ, "PYTHONPATH": str(site)},
+        cwd=site,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "2 ['joint1', 'joint2']"
@@ -100,8 +113,15 @@ def test_package_xml_is_format_3_and_declares_its_dependencies():
     assert package.package_format == 3 and package.name == "robot_dynamics"
     assert package.get_build_type() == "ament_python"
     run = {d.name for d in package.exec_depends}
-    assert {"rclpy", "sensor_msgs", "std_msgs", "trajectory_msgs", "diagnostic_msgs", "python3-numpy",
-            "python3-yaml"} <= run
+    assert {
+        "rclpy",
+        "sensor_msgs",
+        "std_msgs",
+        "trajectory_msgs",
+        "diagnostic_msgs",
+        "python3-numpy",
+        "python3-yaml",
+    } <= run
     assert {"python3-pytest"} <= {d.name for d in package.test_depends}
 
 
@@ -129,7 +149,8 @@ def test_the_core_imports_no_ros_module():
         "m = r.load_model(r.default_model_path())\n"
         "m.inverse_dynamics(np.zeros(2), np.zeros(2), np.zeros(2)); m.coefficients(np.zeros(2))\n"
         "import robot_dynamics.dynamics.explicit, robot_dynamics.dynamics.fast, robot_dynamics.sources.urdf\n"
-        "bad = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'pinocchio'))\n"
+        "bad = sorted(n for n in sys.modules if n.split('.')[0] in "
+        "('rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'pinocchio'))\n"
         "print(bad)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)

@@ -193,8 +193,10 @@ def test_drive_parameters_replace_the_files_fields_and_unset_ones_keep_them():
     geared = configure({"drive.gear_ratio": [50.0], "drive.rotor_inertia": [1e-4]}).applied_to(arm)
     assert geared.drives.reflected_armature.tolist() == pytest.approx([0.25, 0.25])
     for changes, message in (
-        ({"drive.armature": [0.1, 0.2, 0.3]}, "parameter drive.armature must have 1 value or 2 (one per joint, model "
-                                              "order), got 3"),
+        (
+            {"drive.armature": [0.1, 0.2, 0.3]},
+            "parameter drive.armature must have 1 value or 2 (one per joint, model order), got 3",
+        ),
     ):
         with pytest.raises(ConfigError) as info:
             configure(changes).applied_to(arm)
@@ -202,9 +204,11 @@ def test_drive_parameters_replace_the_files_fields_and_unset_ones_keep_them():
 
 
 def test_friction_from_urdf_is_opt_in_and_not_beside_friction_parameters():
-    text = ('<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" '
-            'ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link><joint name="j" type="revolute"><parent link="a"/>'
-            '<child link="b"/><axis xyz="0 0 1"/><dynamics damping="0.7" friction="0.05"/></joint></robot>')
+    text = (
+        '<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" '
+        'ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link><joint name="j" type="revolute"><parent link="a"/>'
+        '<child link="b"/><axis xyz="0 0 1"/><dynamics damping="0.7" friction="0.05"/></joint></robot>'
+    )
     model = load_model(text)
     assert not configure({}).applied_to(model).friction.active
     used = configure({"friction.from_urdf": True, "friction.smoothing": 0.01}).applied_to(model)
@@ -216,8 +220,9 @@ def test_friction_from_urdf_is_opt_in_and_not_beside_friction_parameters():
 
 def test_strict_inertia_and_drive_file_reach_the_loaded_model(tmp_path):
     odd = tmp_path / "odd.yaml"
-    odd.write_text("gravity: [0, 0, -9.81]\n"
-                   "joints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n")
+    odd.write_text(
+        "gravity: [0, 0, -9.81]\njoints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n"
+    )
     model = load_configured_model(configure({"model_file": str(odd)}))
     assert len(model.warnings) == 1 and "triangle inequality" in model.warnings[0]
     with pytest.raises(ConfigError, match=r"^model_file '.*odd.yaml': body of the link moved by joint 'j': inertia"):

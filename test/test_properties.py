@@ -48,7 +48,9 @@ def test_power_balance_holds_along_random_sine_trajectories(seed_dof, harmonics)
     model = random_model(rng, dof)
     from robot_dynamics.trajectory import SineTrajectory
 
-    trajectory = SineTrajectory(rng.uniform(-1, 1, dof), rng.uniform(0.1, 1, dof), rng.uniform(0.1, harmonics, dof), rng.uniform(0, 6, dof))
+    trajectory = SineTrajectory(
+        rng.uniform(-1, 1, dof), rng.uniform(0.1, 1, dof), rng.uniform(0.1, harmonics, dof), rng.uniform(0, 6, dof)
+    )
     t, dt = float(rng.uniform(0, 3)), 1e-4
 
     def kinetic(time: float) -> float:

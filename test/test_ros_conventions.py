@@ -26,8 +26,20 @@ ARM_PARAMS = str(CONFIG / "two_link_arm_node.yaml")
 JOINTS = ["joint1", "joint2"]
 TIMEOUT = 0.5  # s of sim time
 PERIOD = 0.01  # s: timeout_period
-NODE_ARGS = ["--params-file", ARM_PARAMS, "-p", "use_sim_time:=true", "-p", f"input_timeout:={TIMEOUT}",
-             "-p", f"timeout_period:={PERIOD}", "-p", "timeout_policy:=gravity", "-p", "diagnostics_period:=0.2"]
+NODE_ARGS = [
+    "--params-file",
+    ARM_PARAMS,
+    "-p",
+    "use_sim_time:=true",
+    "-p",
+    f"input_timeout:={TIMEOUT}",
+    "-p",
+    f"timeout_period:={PERIOD}",
+    "-p",
+    "timeout_policy:=gravity",
+    "-p",
+    "diagnostics_period:=0.2",
+]
 NAMESPACE = "/conventions"
 
 
@@ -53,14 +65,16 @@ class SimWire(Wire):
         self.trajectory_pub = node.create_publisher(JointTrajectory, f"{self.namespace}/joint_trajectory", 10)
         self.probe.wait_for_match(self.trajectory_pub, process=self.process)
         self.trajectories: list[Any] = []
-        self.trajectory_sub = node.create_subscription(JointTrajectory, f"{self.node_name}/joint_trajectory",
-                                                       self.trajectories.append, 10)
+        self.trajectory_sub = node.create_subscription(
+            JointTrajectory, f"{self.node_name}/joint_trajectory", self.trajectories.append, 10
+        )
         self.wait_for_output_sub(self.trajectory_sub)
         return self
 
     def wait_for_output_sub(self, subscription: Any) -> None:
-        self.probe.spin_until(lambda: subscription.get_publisher_count() > 0, what="the node's publisher",
-                              process=self.process)
+        self.probe.spin_until(
+            lambda: subscription.get_publisher_count() > 0, what="the node's publisher", process=self.process
+        )
 
     def set_clock(self, sim_ns: int) -> None:
         """Publish /clock = sim_ns until the node's /diagnostics are stamped with it (the node has it then)."""
@@ -73,8 +87,10 @@ class SimWire(Wire):
         def on_it() -> bool:
             self.clock_pub.publish(Clock(clock=ns_to_time(sim_ns)))
             self.probe.spin_for(0.05)
-            return any(m.status and m.status[0].name == name and m.header.stamp == ns_to_time(sim_ns)
-                       for m in self.boxes["diagnostics"][start:])
+            return any(
+                m.status and m.status[0].name == name and m.header.stamp == ns_to_time(sim_ns)
+                for m in self.boxes["diagnostics"][start:]
+            )
 
         self.probe.spin_until(on_it, what=f"diagnostics stamped {sim_ns}", process=self.process)
 
@@ -128,8 +144,7 @@ def commanded(model: RobotModel, joints: list[str], q, qd, qdd, terms=TERMS) -> 
 
 
 # ---------------------------------------------------------------------------------------------- command_terms
-def test_command_terms_select_what_effort_commands_carry_and_the_term_topics_keep_every_term(arm, arm_model,
-                                                                                          restore):
+def test_command_terms_select_what_effort_commands_carry_and_the_term_topics_keep_every_term(arm, arm_model, restore):
     q, qd, qdd = [0.4, -0.9], [1.3, -0.6], [2.0, -1.5]
     for terms in (["gravity"], ["inertia", "coriolis"], ["coriolis", "gravity", "inertia"]):
         assert all(r.successful for r in arm.set(command_terms=terms))
@@ -147,8 +162,9 @@ def test_command_terms_select_what_effort_commands_carry_and_the_term_topics_kee
     assert "command_terms inertia+coriolis+gravity" in arm.status()["settings"]
 
 
-@pytest.mark.parametrize("bad, needle", [(["gravity", "gravity"], "a name repeated"),
-                                         (["gravity", "magnetism"], "unknown 'magnetism'")])
+@pytest.mark.parametrize(
+    "bad, needle", [(["gravity", "gravity"], "a name repeated"), (["gravity", "magnetism"], "unknown 'magnetism'")]
+)
 def test_command_terms_are_validated(arm, bad, needle, restore):
     result = arm.set(command_terms=bad)[0]
     assert not result.successful and needle in result.reason and "command_terms" in result.reason
@@ -181,13 +197,13 @@ def test_a_trajectory_comes_back_with_every_points_effort_filled_in(arm, arm_mod
         before = len(arm.trajectories)
         msg = trajectory(names, rows, effort=given)
         arm.trajectory_pub.publish(msg)
-        arm.probe.spin_until(lambda n=before: len(arm.trajectories) > n, what="the annotated trajectory",
-                             process=arm.process)
+        arm.probe.spin_until(
+            lambda n=before: len(arm.trajectories) > n, what="the annotated trajectory", process=arm.process
+        )
         out = arm.trajectories[-1]
         assert list(out.joint_names) == names and len(out.points) == len(rows)
         for k, (point, (q, qd, qdd)) in enumerate(zip(out.points, rows)):
-            expected = commanded(arm_model, ["joint2", "joint1"], [q[2], q[1]], [qd[2], qd[1]], [qdd[2], qdd[1]],
-                                 terms)
+            expected = commanded(arm_model, ["joint2", "joint1"], [q[2], q[1]], [qd[2], qd[1]], [qdd[2], qdd[1]], terms)
             assert np.allclose(point.effort[1:], expected, atol=TOL, rtol=0), k
             assert point.effort[0] == (7.5 if given else 0.0)  # not a model joint: kept, or 0
             assert list(point.positions) == q and list(point.accelerations) == qdd
@@ -204,8 +220,11 @@ def test_a_trajectory_without_accelerations_is_rejected_not_taken_as_zero(arm):
     arm.probe.spin_until(lambda: len(arm.trajectories) > before, what="the good trajectory", process=arm.process)
     arm.probe.spin_for(0.3)
     assert len(arm.trajectories) == before + 1 and len(arm.trajectories[-1].points) == 1  # the bad one: nothing
-    arm.probe.spin_until(lambda: arm.log_count("rejected a joint_trajectory message") > bad_before,
-                         what="the warning", process=arm.process)
+    arm.probe.spin_until(
+        lambda: arm.log_count("rejected a joint_trajectory message") > bad_before,
+        what="the warning",
+        process=arm.process,
+    )
     assert "point 1 has 0 accelerations for 2 joint names" in arm.process.output()
     status = arm.status()
     assert int(status["trajectories rejected"]) >= 1 and "accelerations" in status["last trajectory rejection"]
@@ -216,10 +235,10 @@ def publish_and_wait(arm: SimWire, msg: Any) -> None:
     """Publish one input, wait for its outputs and for the node to count it as input (status "ok")."""
     arm.pub.publish(msg)
     stamp = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-    arm.probe.spin_until(lambda: arm._by_stamp("torques", stamp) is not None, what="the input's outputs",
-                         process=arm.process)
-    arm.probe.spin_until(lambda: arm.status()["input timeout"].startswith("ok"), what="input seen",
-                         process=arm.process)
+    arm.probe.spin_until(
+        lambda: arm._by_stamp("torques", stamp) is not None, what="the input's outputs", process=arm.process
+    )
+    arm.probe.spin_until(lambda: arm.status()["input timeout"].startswith("ok"), what="input seen", process=arm.process)
 
 
 def effort_after(arm: SimWire, start: int) -> list[list[float]]:
@@ -241,21 +260,27 @@ def timed_out_at(arm: SimWire, arm_model: RobotModel, q: list[float], policy: st
     assert effort_after(arm, after_input) == []  # not before input_timeout
     warnings = arm.log_count("no valid joint_states input for")
     arm.set_clock(start_ns + int((TIMEOUT + PERIOD) * NS))  # by input_timeout + one period, on the node's clock
-    arm.probe.spin_until(lambda: arm.status()["input timeout"].startswith("timed out"), what="the timeout",
-                         process=arm.process)
+    arm.probe.spin_until(
+        lambda: arm.status()["input timeout"].startswith("timed out"), what="the timeout", process=arm.process
+    )
     assert arm.log_count("no valid joint_states input for") == warnings + 1
     return after_input, list(tau)
 
 
 @pytest.mark.parametrize("policy", ["gravity", "zero", "hold"])
 def test_when_the_input_stops_the_policy_applies_within_timeout_plus_one_period_and_ends_with_the_next_input(
-        arm, arm_model, policy, restore):
+    arm, arm_model, policy, restore
+):
     q = [0.6, -1.1]
     after_input, tau = timed_out_at(arm, arm_model, q, policy)
-    arm.probe.spin_until(lambda: len(arm.boxes["effort"]) >= after_input + 3, what="the policy's commands",
-                         process=arm.process)
-    expected = {"gravity": commanded(arm_model, arm.joints, q, [0, 0], [0, 0], ["gravity"]),
-                "zero": np.zeros(2), "hold": np.array(tau)}[policy]
+    arm.probe.spin_until(
+        lambda: len(arm.boxes["effort"]) >= after_input + 3, what="the policy's commands", process=arm.process
+    )
+    expected = {
+        "gravity": commanded(arm_model, arm.joints, q, [0, 0], [0, 0], ["gravity"]),
+        "zero": np.zeros(2),
+        "hold": np.array(tau),
+    }[policy]
     for command in effort_after(arm, after_input):  # republished every period while the input is missing
         assert np.allclose(command, expected, atol=TOL, rtol=0)
     status = arm.status()
@@ -268,7 +293,7 @@ def test_when_the_input_stops_the_policy_applies_within_timeout_plus_one_period_
     tau2 = commanded(arm_model, arm.joints, q2, [0.0, 0.0], [0.0, 0.0])
     commands = effort_after(arm, after_input)
     first = next(k for k, c in enumerate(commands) if np.allclose(c, tau2, atol=TOL, rtol=0))
-    assert commands[first + 1:] == []  # nothing of the policy after the input's command
+    assert commands[first + 1 :] == []  # nothing of the policy after the input's command
     assert arm.log_count("joint_states input is back") == back + 1
     assert int(arm.status()["input timeouts"]) == timeouts
 
@@ -281,8 +306,16 @@ def test_the_stop_policy_publishes_nothing(arm, arm_model, restore):
 
 
 def test_the_policy_applies_once_at_shutdown(ros_env, probe, arm_model):
-    args = ["--params-file", ARM_PARAMS, "-p", "input_timeout:=30.0", "-p", "timeout_policy:=gravity", "-r",
-            "__ns:=/shutdown"]
+    args = [
+        "--params-file",
+        ARM_PARAMS,
+        "-p",
+        "input_timeout:=30.0",
+        "-p",
+        "timeout_policy:=gravity",
+        "-r",
+        "__ns:=/shutdown",
+    ]
     process = start_node(ros_env, "shutdown_policy", args)
     try:
         wire = Wire(probe, process, "/shutdown", JOINTS)

@@ -80,15 +80,23 @@ def test_drive_parameters_take_effect_on_the_next_message(puma, puma_model):
     names, q, qd, qdd = STATE
     try:
         assert all(r.successful for r in puma.set(**{"drive.armature": [0.5], "drive.coulomb_negative": [0.0]}))
-        changed = puma_model.with_drives(puma_model.drives.__class__(
-            puma_model.drives.gear_ratio, np.full(6, 0.5), puma_model.drives.rotor_inertia, puma_model.drives.viscous,
-            puma_model.drives.coulomb_positive, np.zeros(6)))
+        changed = puma_model.with_drives(
+            puma_model.drives.__class__(
+                puma_model.drives.gear_ratio,
+                np.full(6, 0.5),
+                puma_model.drives.rotor_inertia,
+                puma_model.drives.viscous,
+                puma_model.drives.coulomb_positive,
+                np.zeros(6),
+            )
+        )
         out = puma.send(puma.state(names, q, qd, qdd), terms=("drive",))
         assert_outputs_equal_core(out, changed, JOINTS, q, qd, qdd)
     finally:
         file = puma_model.drives
-        restored = puma.set(**{"drive.armature": file.armature.tolist(),
-                               "drive.coulomb_negative": file.coulomb_negative.tolist()})
+        restored = puma.set(
+            **{"drive.armature": file.armature.tolist(), "drive.coulomb_negative": file.coulomb_negative.tolist()}
+        )
         assert all(r.successful for r in restored), restored
     out = puma.send(puma.state(names, q, qd, qdd), terms=("drive",))
     assert_outputs_equal_core(out, puma_model, JOINTS, q, qd, qdd)
@@ -96,8 +104,9 @@ def test_drive_parameters_take_effect_on_the_next_message(puma, puma_model):
 
 def test_an_unphysical_inertia_is_a_start_up_warning_and_strict_inertia_refuses_it(ros_env, probe, tmp_path):
     odd = tmp_path / "odd.yaml"
-    odd.write_text("gravity: [0, 0, -9.81]\n"
-                   "joints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n")
+    odd.write_text(
+        "gravity: [0, 0, -9.81]\njoints: [{name: j, type: revolute, link: {mass: 1, inertia: [1, 0, 0, 1, 0, 5]}}]\n"
+    )
     strict = ros_env.node("strict", ["-p", f"model_file:={odd}", "-p", "strict_inertia:=true"])
     result = subprocess.run(list(strict.args), env=dict(ros_env.env), capture_output=True, text=True, timeout=DEADLINE)
     errors = [line for line in result.stderr.splitlines() if "error" in line.lower()]

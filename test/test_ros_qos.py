@@ -31,9 +31,12 @@ def test_a_best_effort_publisher_reaches_the_node_only_with_a_qos_override(ros_e
         received = probe.collect(Float64MultiArray, "/qos/effort_commands")
         pub = probe.publisher(type(joint_state_from_arrays([], [], [])), "/qos/joint_states", best_effort())
         probe.wait_for_publishers("/qos/effort_commands", process=process)
-        values = probe.get_parameters("/qos/inverse_dynamics", ["qos_overrides./qos/joint_states.subscription.reliability"])
-        assert values == {"qos_overrides./qos/joint_states.subscription.reliability":
-                          "best_effort" if override else "reliable"}
+        values = probe.get_parameters(
+            "/qos/inverse_dynamics", ["qos_overrides./qos/joint_states.subscription.reliability"]
+        )
+        assert values == {
+            "qos_overrides./qos/joint_states.subscription.reliability": "best_effort" if override else "reliable"
+        }
         if override:
             probe.wait_for_match(pub, process=process)
             msg = joint_state_from_arrays(["joint1", "joint2"], [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], stamp_ns=1)
@@ -54,8 +57,10 @@ def test_a_best_effort_publisher_reaches_the_node_only_with_a_qos_override(ros_e
 
 
 def test_a_bad_qos_override_is_one_line_and_exit_code_2(ros_env):
-    process = ros_env.node("qos_bad", ["--params-file", ARM_PARAMS, "-p",
-                                       "qos_overrides./joint_states.subscription.reliability:=sometimes"]).start()
+    process = ros_env.node(
+        "qos_bad",
+        ["--params-file", ARM_PARAMS, "-p", "qos_overrides./joint_states.subscription.reliability:=sometimes"],
+    ).start()
     code = process.process.wait(timeout=30)
     output = process.output().strip()
     process.stop()

@@ -14,12 +14,12 @@ import pytest
 
 pytest.importorskip("mujoco")  # the simulation's one dependency (requirements.txt pins it)
 
-from chains import random_model  # noqa: E402
+from chains import random_model
 
-import robot_dynamics  # noqa: E402
-from robot_dynamics.errors import ModelError  # noqa: E402
-from robot_dynamics.sim import mjcf  # noqa: E402
-from robot_dynamics.sim.robot import Mismatch, Payload, SimRobot, build_robot  # noqa: E402
+import robot_dynamics
+from robot_dynamics.errors import ModelError
+from robot_dynamics.sim import mjcf
+from robot_dynamics.sim.robot import Mismatch, Payload, SimRobot, build_robot
 
 ROOT = Path(__file__).resolve().parent.parent
 TWO_LINK = ROOT / "config" / "two_link_arm.yaml"

@@ -18,17 +18,17 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from conftest_ros import DEADLINE, probe, ros_context, ros_env  # noqa: E402, F401
+from conftest_ros import DEADLINE, probe, ros_context, ros_env  # noqa: F401
 
-from robot_dynamics.sim.bridge import Topics  # noqa: E402
-from robot_dynamics.sim.session import SimConfig, case, prepare, run  # noqa: E402
+from robot_dynamics.sim.bridge import Topics
+from robot_dynamics.sim.session import SimConfig, case, prepare, run
 
 
 def namespace(tag: str) -> str:
     return f"/sim_test_{tag}_{os.getpid()}"
 
 
-def test_the_nodes_feedforward_cuts_the_tracking_error_at_least_5x(ros_env) -> None:  # noqa: F811
+def test_the_nodes_feedforward_cuts_the_tracking_error_at_least_5x(ros_env) -> None:
     config = SimConfig(
         cases=(case("pd"), case("full")), duration=1.0, timeout=DEADLINE, topics=Topics(namespace=namespace("ff"))
     )
@@ -54,12 +54,12 @@ def node_pids(ns: str) -> list[int]:
     return found
 
 
-def start_sim(ros_env, ns: str, *extra: str) -> subprocess.Popen[str]:  # noqa: F811
+def start_sim(ros_env, ns: str, *extra: str) -> subprocess.Popen[str]:
     args = [sys.executable, "-m", "robot_dynamics", "sim", "--cases", "full", "--no-files", "--namespace", ns, *extra]
     return subprocess.Popen(args, env=ros_env.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def wait_until_stepping(probe, ns: str, sim: subprocess.Popen[str]) -> None:  # noqa: F811
+def wait_until_stepping(probe, ns: str, sim: subprocess.Popen[str]) -> None:
     """The case has started: the simulated robot publishes its measured state."""
     from sensor_msgs.msg import JointState
 
@@ -80,7 +80,7 @@ def assert_no_process_left(ns: str) -> None:
         time.sleep(0.05)
 
 
-def test_a_node_that_dies_is_held_for_one_timeout_then_zero_said_once(ros_env, probe) -> None:  # noqa: F811
+def test_a_node_that_dies_is_held_for_one_timeout_then_zero_said_once(ros_env, probe) -> None:
     ns = namespace("node_dies")
     sim = start_sim(ros_env, ns, "--duration", "3", "--timeout", "0.2")
     try:
@@ -100,7 +100,7 @@ def test_a_node_that_dies_is_held_for_one_timeout_then_zero_said_once(ros_env, p
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=["SIGTERM", "SIGINT", "SIGKILL"])
-def test_stopping_the_sim_leaves_no_process_behind(ros_env, probe, sig: int) -> None:  # noqa: F811
+def test_stopping_the_sim_leaves_no_process_behind(ros_env, probe, sig: int) -> None:
     ns = namespace(f"stop_{int(sig)}")
     sim = start_sim(ros_env, ns, "--duration", "60")
     try:

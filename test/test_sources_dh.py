@@ -101,33 +101,62 @@ BAD_FILES = [
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: heavy}}]", "unknown name 'heavy'"),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: [1]}}]", "expected a number or an expression"),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, a: 1 +, link: {mass: 1}}]", "cannot read '1 \\+'"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, a: __import__('os'), link: {mass: 1}}]", "not plain arithmetic"),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, a: __import__('os'), link: {mass: 1}}]",
+        "not plain arithmetic",
+    ),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, lenght: 1, link: {mass: 1}}]", "unknown field 'lenght'"),
     ("convention: craig\ngravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1}}]", "convention must be"),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, inertia: [1, 0]}}]", "six values"),
     (
-        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, box: {size: [1, 2, 3]}, sphere: {radius: 1}}}]",
+        "gravity: [0, 0, -9.81]\n"
+        "joints: [{type: revolute, link: {mass: 1, box: {size: [1, 2, 3]}, sphere: {radius: 1}}}]",
         "not box and sphere",
     ),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, cylinder: {length: 1}}}]", "missing field 'radius'"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, rod: {length: 1, axis: w}}}]", "axis must be x, y or z"),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, cylinder: {length: 1}}}]",
+        "missing field 'radius'",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1, rod: {length: 1, axis: w}}}]",
+        "axis must be x, y or z",
+    ),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1/0}}]", "division by zero"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, effort_limit: -5, link: {mass: 1}}]", "effort_limit must be > 0"),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, effort_limit: -5, link: {mass: 1}}]",
+        "effort_limit must be > 0",
+    ),
     ("parameters: {off: 1}\ngravity: [0, 0, -9.81]\njoints: [{type: revolute, link: {mass: 1}}]", "quote the name"),
-    ("gravity: [0, 0, -9.81]\njoints: [{name: a, type: revolute, link: {mass: 1}}, {name: a, type: revolute, link: {mass: 1}}]", "duplicate joint names"),
+    (
+        "gravity: [0, 0, -9.81]\n"
+        "joints: [{name: a, type: revolute, link: {mass: 1}}, {name: a, type: revolute, link: {mass: 1}}]",
+        "duplicate joint names",
+    ),
     # drives (sources/drives.py's fields)
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {armature: -1}, link: {mass: 1}}]",
-     r"drive.armature must be ≥ 0, got -1 for joint 'joint1'"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {gear_ratio: 0}, link: {mass: 1}}]",
-     r"drive.gear_ratio must not be 0 \(joint 'joint1'\)"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {coulomb: [1, 2, 3]}, link: {mass: 1}}]",
-     r"joints\[0\] \(joint1\).drive.coulomb must be one number or two \[moving \+, moving −\], got 3"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {coulomb: [1, -2]}, link: {mass: 1}}]",
-     r"coulomb_negative must be ≥ 0, got -2 for joint 'joint1' \(a magnitude"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {gear: 5}, link: {mass: 1}}]",
-     r"drive: unknown field 'gear' \(allowed: gear_ratio, rotor_inertia, armature, viscous, coulomb\)"),
-    ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {viscous: fast}, link: {mass: 1}}]",
-     r"drive.viscous: unknown name 'fast'"),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {armature: -1}, link: {mass: 1}}]",
+        r"drive.armature must be ≥ 0, got -1 for joint 'joint1'",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {gear_ratio: 0}, link: {mass: 1}}]",
+        r"drive.gear_ratio must not be 0 \(joint 'joint1'\)",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {coulomb: [1, 2, 3]}, link: {mass: 1}}]",
+        r"joints\[0\] \(joint1\).drive.coulomb must be one number or two \[moving \+, moving −\], got 3",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {coulomb: [1, -2]}, link: {mass: 1}}]",
+        r"coulomb_negative must be ≥ 0, got -2 for joint 'joint1' \(a magnitude",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {gear: 5}, link: {mass: 1}}]",
+        r"drive: unknown field 'gear' \(allowed: gear_ratio, rotor_inertia, armature, viscous, coulomb\)",
+    ),
+    (
+        "gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: {viscous: fast}, link: {mass: 1}}]",
+        r"drive.viscous: unknown name 'fast'",
+    ),
     ("gravity: [0, 0, -9.81]\njoints: [{type: revolute, drive: 5, link: {mass: 1}}]", r"drive must be a mapping"),
 ]
 
@@ -152,8 +181,10 @@ def test_gravity_from_the_file_can_be_overridden_at_load(tmp_path):
     assert model.inverse_dynamics([0.3, 0.2], [0, 0], [0, 0]).gravity == pytest.approx([0, 0], abs=1e-12)
 
 
-@pytest.mark.parametrize(("six", "violated"), [([1, 0, 0, 1, 0, 5], "triangle inequality"),
-                                                ([-1, 0, 0, 1, 0, 1], "principal moment is negative")])
+@pytest.mark.parametrize(
+    ("six", "violated"),
+    [([1, 0, 0, 1, 0, 5], "triangle inequality"), ([-1, 0, 0, 1, 0, 1], "principal moment is negative")],
+)
 def test_a_physically_invalid_inertia_loads_with_a_warning_and_strict_refuses_it(tmp_path, six, violated):
     text = f"gravity: [0, 0, -9.81]\njoints: [{{type: revolute, link: {{mass: 1, inertia: {six}}}}}]"
     path = write(tmp_path, text, "odd.yaml")

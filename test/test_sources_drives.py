@@ -37,13 +37,16 @@ def drive_file(tmp_path, text: str):
 
 
 def test_a_drive_file_gives_the_urdf_its_drives(tmp_path, arm):
-    path = drive_file(tmp_path, """# the arm's motors
+    path = drive_file(
+        tmp_path,
+        """# the arm's motors
 drives:
   shoulder: {gear_ratio: -100, rotor_inertia: 2e-4, viscous: 1.0e-3, coulomb: [0.3, 0.4]}
   elbow:
     armature: 0.05
     coulomb: 0.2
-""")
+""",
+    )
     model = robot_dynamics.load_model(arm, drives=path)
     bare = robot_dynamics.load_model(arm)
     assert not bare.drives.active and model.drives.active and "drives" in model.describe()
@@ -53,8 +56,11 @@ drives:
     assert d.coulomb_positive.tolist() == [0.3, 0.2] and d.coulomb_negative.tolist() == [0.4, 0.2]
     q, qd, qdd = np.array([0.1, 0.2]), np.array([-0.5, 0.7]), np.array([1.0, -2.0])
     drive = model.inverse_dynamics(q, qd, qdd).drive
-    np.testing.assert_allclose(drive, [2.0 * 1.0 + 1e4 * 1e-3 * -0.5 + 100 * 0.4 * np.tanh(-500.0),
-                                       0.05 * -2.0 + 0.2 * np.tanh(700.0)], rtol=1e-14)
+    np.testing.assert_allclose(
+        drive,
+        [2.0 * 1.0 + 1e4 * 1e-3 * -0.5 + 100 * 0.4 * np.tanh(-500.0), 0.05 * -2.0 + 0.2 * np.tanh(700.0)],
+        rtol=1e-14,
+    )
     base = bare.inverse_dynamics(q, qd, qdd)
     terms = model.inverse_dynamics(q, qd, qdd)
     for name in ("inertia", "coriolis", "gravity"):  # the rigid-body terms are the lecture's, untouched
@@ -76,16 +82,21 @@ def test_a_drive_file_replaces_a_dh_files_drives_joint_by_joint(tmp_path):
     [
         ("drives:\n  shoulder: {armature: -0.1}\n", r"drive.armature must be ≥ 0, got -0.1 for joint 'shoulder'"),
         ("drives:\n  elbow: {gear_ratio: 0}\n", r"drive.gear_ratio must not be 0 \(joint 'elbow'\)"),
-        ("drives:\n  elbow: {coulomb: [0.1, 0.2, 0.3]}\n",
-         r"drives.elbow.coulomb must be one number or two \[moving \+, moving −\], got 3"),
+        (
+            "drives:\n  elbow: {coulomb: [0.1, 0.2, 0.3]}\n",
+            r"drives.elbow.coulomb must be one number or two \[moving \+, moving −\], got 3",
+        ),
         ("drives:\n  elbow: {coulomb: [0.1, -0.2]}\n", r"coulomb_negative must be ≥ 0, got -0.2 for joint 'elbow'"),
         ("drives:\n  elbow: {gearing: 3}\n", r"drives.elbow: unknown field 'gearing' \(allowed: gear_ratio,"),
         ("drives:\n  elbow: {viscous: lots}\n", r"drives.elbow.viscous must be a number, got 'lots'"),
         ("drives:\n  elbow: {viscous: .inf}\n", r"drives.elbow.viscous must be finite"),
         ("drives:\n  elbow: 5\n", r"drives.elbow must be a mapping of gear_ratio, rotor_inertia"),
         ("drives:\n  elbo: {armature: 1}\n", r"drives.elbo: the model has no joint 'elbo'; did you mean 'elbow'\?"),
-        ("drives:\n  twin: {armature: 1}\n", r"drives.twin: it is a mimic joint: give the drive of the joint it "
-                                             r"follows"),
+        (
+            "drives:\n  twin: {armature: 1}\n",
+            r"drives.twin: it is a mimic joint: give the drive of the joint it "
+            r"follows",
+        ),
         ("drives: [shoulder]\n", r"a drive file is one mapping 'drives:' of joint name → its drive"),
         ("motors:\n  elbow: {armature: 1}\n", r"a drive file is one mapping 'drives:'"),
         ("drives:\n  elbow: {armature: [1\n", r"not valid YAML at line"),

@@ -261,7 +261,11 @@ def test_fixed_joints_fold_into_the_moving_link_like_a_pre_merged_urdf():
     b1f = (0.7, np.array([0.03, 0.04, 0.0]), (-0.5, 0.4, 1.0), (0.02, 0.001, -0.003, 0.03, 0.002, 0.025))
     b2 = (0.5, np.array([0.0, 0.2, 0.0]), (0.0, 0.0, 0.0), SIX)
     bt = (0.3, np.array([0.01, 0.0, 0.05]), (0.3, -0.2, 0.1), box_inertia(0.3, 0.05, 0.1, 0.02))
-    of, o2, ot = ((0.2, 0.1, 0.0), (0.3, -0.2, 0.5)), ((0.4, 0.0, 0.1), (0.1, 0.6, -0.3)), ((0.0, 0.1, 0.2), (0.5, 0.0, 0.2))
+    of, o2, ot = (
+        ((0.2, 0.1, 0.0), (0.3, -0.2, 0.5)),
+        ((0.4, 0.0, 0.1), (0.1, 0.6, -0.3)),
+        ((0.0, 0.1, 0.2), (0.5, 0.0, 0.2)),
+    )
     folded = robot(
         link("base", 3.0, inertia=SIX),
         link("l1", b1[0], b1[1], b1[2], b1[3]),
@@ -321,7 +325,9 @@ def hand_urdf(finger_kind: str = "prismatic", mimic: str = "f1", tip_children: s
         joint("j2", "revolute", "arm", "hand", xyz=(0.4, 0, 0), axis=(0, 1, 0)),
         joint("tcp_joint", "fixed", "hand", "tcp", xyz=(0, 0, 0.1), axis=None),
         joint("f1", finger_kind, "hand", "left", xyz=(0, 0.02, 0.06), rpy=(0, 0, 0.2), axis=(0, 1, 0)),
-        joint("f2", finger_kind, "hand", "right", xyz=(0, -0.02, 0.06), axis=(0, -1, 0), extra=f'<mimic joint="{mimic}"/>'),
+        joint(
+            "f2", finger_kind, "hand", "right", xyz=(0, -0.02, 0.06), axis=(0, -1, 0), extra=f'<mimic joint="{mimic}"/>'
+        ),
         tip_children,
     )
 
@@ -350,7 +356,9 @@ def test_revolute_subtree_locked_at_zero_sits_at_its_origin():
 
 def test_subtree_off_a_middle_link_folds_into_that_link():
     camera = link("camera", 0.2, (0.01, 0, 0), inertia=box_inertia(0.2, 0.05, 0.05, 0.05))
-    text = two_link().replace("</robot>", camera + joint("cam", "fixed", "l1", "camera", (0, 0.1, 0), (0, 0.5, 0), axis=None) + "</robot>")
+    text = two_link().replace(
+        "</robot>", camera + joint("cam", "fixed", "l1", "camera", (0, 0.1, 0), (0, 0.5, 0), axis=None) + "</robot>"
+    )
     model = load(text, tip_link="l2")
     assert model.bodies[0].mass == pytest.approx(1.2)
     assert model.bodies[1].mass == pytest.approx(0.5)
@@ -375,7 +383,13 @@ def test_links_on_the_fixed_base_do_not_matter():
 def test_base_link_below_the_root_makes_everything_above_it_fixed_world():
     model = load(two_link(), base_link="l1")
     assert model.joint_names == ["j2"] and model.base_link == "l1" and model.tip_link == "l2"
-    alone = load(robot(link("l1"), link("l2", 0.5, (0, 0.2, 0), inertia=SIX), joint("j2", "revolute", "l1", "l2", xyz=(0.5, 0, 0), axis=(0, 1, 0))))
+    alone = load(
+        robot(
+            link("l1"),
+            link("l2", 0.5, (0, 0.2, 0), inertia=SIX),
+            joint("j2", "revolute", "l1", "l2", xyz=(0.5, 0, 0), axis=(0, 1, 0)),
+        )
+    )
     assert_same_dynamics(model, alone)
 
 
@@ -411,7 +425,9 @@ def test_joints_inside_transmission_and_gazebo_are_not_kinematic_joints():
 
 def test_file_source_is_the_path_and_encoding_declaration_is_honoured(tmp_path):
     path = tmp_path / "arm.urdf"
-    path.write_text(two_link().replace('<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-8"?>'), encoding="utf-8")
+    path.write_text(
+        two_link().replace('<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-8"?>'), encoding="utf-8"
+    )
     model = urdf.load_urdf_file(path)
     assert model.source == str(path)
     assert_same_dynamics(model, load(two_link()))
@@ -475,10 +491,22 @@ def test_link_with_two_parents():
 
 
 def test_cycle_and_second_tree():
-    cycle = robot(link("r"), link("a"), link("b"), joint("ra", "fixed", "r", "a", axis=None), joint("x", "fixed", "b", "b", axis=None))
+    cycle = robot(
+        link("r"),
+        link("a"),
+        link("b"),
+        joint("ra", "fixed", "r", "a", axis=None),
+        joint("x", "fixed", "b", "b", axis=None),
+    )
     with pytest.raises(ModelError, match=r"the joints form a cycle through link\(s\) b$"):
         load(cycle)
-    loop = robot(link("r"), link("a"), link("b"), joint("ab", "fixed", "a", "b", axis=None), joint("ba", "fixed", "b", "a", axis=None))
+    loop = robot(
+        link("r"),
+        link("a"),
+        link("b"),
+        joint("ab", "fixed", "a", "b", axis=None),
+        joint("ba", "fixed", "b", "a", axis=None),
+    )
     with pytest.raises(ModelError, match=r"cycle through link\(s\) a, b"):
         load(loop.replace(link("r"), ""))
     with pytest.raises(ModelError, match=r"several root links \(r, a\)"):
@@ -503,7 +531,9 @@ def test_floating_and_planar_joints_on_the_chain(kind):
 def test_floating_and_planar_joints_off_the_chain_cannot_be_locked(kind):
     with pytest.raises(ModelError, match=rf"joint 'f1' \({kind}\) hangs off the chain at link 'hand'"):
         load(hand_urdf(finger_kind=kind), tip_link="hand")
-    load(hand_urdf(finger_kind=kind).replace('parent link="hand"', 'parent link="base"'), tip_link="hand")  # on the base: fine
+    load(
+        hand_urdf(finger_kind=kind).replace('parent link="hand"', 'parent link="base"'), tip_link="hand"
+    )  # on the base: fine
 
 
 def projected(full, coordinates, q, qd, qdd):
@@ -579,8 +609,12 @@ def test_mimic_relations_compose_and_follow_held_joints():
     """A mimic of a mimic follows the last one's joint (relations composed); one of a locked joint sits at its
     offset, as does one of a fixed joint; one of a joint the file does not have is an input, with a warning."""
     arm = two_link(extra_second='<mimic joint="m" multiplier="3" offset="0.1"/>')
-    arm = arm.replace("</robot>", link("stub", 0.1, inertia=SIX) + joint("m", "revolute", "l1", "stub",
-                      extra='<mimic joint="j1" multiplier="-0.5" offset="0.2"/>') + "</robot>")
+    arm = arm.replace(
+        "</robot>",
+        link("stub", 0.1, inertia=SIX)
+        + joint("m", "revolute", "l1", "stub", extra='<mimic joint="j1" multiplier="-0.5" offset="0.2"/>')
+        + "</robot>",
+    )
     model = load(arm, tip_link="l2")
     (j2,) = [j for j in model.chain_joints if j.name == "j2"]
     assert j2.mimic.joint == "j1" and j2.mimic.multiplier == pytest.approx(-1.5)
@@ -589,15 +623,21 @@ def test_mimic_relations_compose_and_follow_held_joints():
     held_text = hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', '<mimic joint="f1" offset="0.01"/>')
     held = load(held_text, tip_link="hand")
     assert held.locked_joints == ("f1", "f2") and not held.branches
-    moved = load(hand_urdf(mimic="f1").replace('<mimic joint="f1"/>', "").replace(
-        'xyz="0.0 -0.02 0.06"', 'xyz="0.0 -0.03 0.06"'), tip_link="hand")  # f2 held at 0.01 along its −y axis
+    moved = load(
+        hand_urdf(mimic="f1")
+        .replace('<mimic joint="f1"/>', "")
+        .replace('xyz="0.0 -0.02 0.06"', 'xyz="0.0 -0.03 0.06"'),
+        tip_link="hand",
+    )  # f2 held at 0.01 along its −y axis
     for a, b in zip(held.bodies, moved.bodies):
         assert_same_body(a, b)
     ghost = two_link(extra_second='<mimic joint="nobody"/>')
     model = load(ghost)
     assert model.joint_names == ["j1", "j2"]
-    assert model.warnings == ("<robot_description>: joint 'j2' mimics 'nobody', which the file does not define: it "
-                              "is taken as an independent joint",)
+    assert model.warnings == (
+        "<robot_description>: joint 'j2' mimics 'nobody', which the file does not define: it "
+        "is taken as an independent joint",
+    )
     circle = two_link(extra_first='<mimic joint="j2"/>', extra_second='<mimic joint="j1"/>')
     with pytest.raises(ModelError, match=r"mimic joints follow each other in a circle: j1 → j2 → j1"):
         load(circle)
@@ -613,8 +653,9 @@ def test_urdf_dynamics_is_read_shown_and_used_only_when_asked():
     assert used.friction.viscous.tolist() == [0.5, 0.1] and used.friction.coulomb.tolist() == [0.2, 0.0]
     assert "friction (URDF <dynamics>)" in used.describe() and "not used" not in used.describe()
     q, qd, qdd = np.array([0.1, 0.2]), np.array([0.3, -0.4]), np.zeros(2)
-    np.testing.assert_allclose(used.inverse_dynamics(q, qd, qdd).friction,
-                               [0.5 * 0.3 + 0.2 * np.tanh(30.0), 0.1 * -0.4], rtol=1e-14)
+    np.testing.assert_allclose(
+        used.inverse_dynamics(q, qd, qdd).friction, [0.5 * 0.3 + 0.2 * np.tanh(30.0), 0.1 * -0.4], rtol=1e-14
+    )
     with pytest.raises(ModelError, match=r"URDF <dynamics>: friction coefficients must be ≥ 0"):
         load(two_link(extra_second='<dynamics damping="-1"/>')).with_urdf_friction()
     # a mimic joint's damping is reflected onto the joint it follows: a² · damping
@@ -632,21 +673,48 @@ def test_unknown_joint_type():
     [
         (bad_joint('<joint name="j" type="revolute"><child link="b"/></joint>'), r"joint 'j': has no <parent> element"),
         (bad_joint('<joint name="j" type="revolute"><parent link="a"/></joint>'), r"joint 'j': has no <child> element"),
-        (bad_joint('<joint name="j" type="revolute"><parent link="a"/><child/></joint>'), r"joint 'j': <child> has no 'link' attribute"),
-        (bad_joint('<joint type="revolute"><parent link="a"/><child link="b"/></joint>'), r"a <joint>: <joint> has no 'name' attribute"),
-        (bad_joint('<joint name="j"><parent link="a"/><child link="b"/></joint>'), r"joint 'j': <joint> has no 'type' attribute"),
+        (
+            bad_joint('<joint name="j" type="revolute"><parent link="a"/><child/></joint>'),
+            r"joint 'j': <child> has no 'link' attribute",
+        ),
+        (
+            bad_joint('<joint type="revolute"><parent link="a"/><child link="b"/></joint>'),
+            r"a <joint>: <joint> has no 'name' attribute",
+        ),
+        (
+            bad_joint('<joint name="j"><parent link="a"/><child link="b"/></joint>'),
+            r"joint 'j': <joint> has no 'type' attribute",
+        ),
         (robot("<link/>"), r"a <link>: <link> has no 'name' attribute"),
         (
-            robot(link("a"), '<link name="b"><inertial><mass/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'),
+            robot(
+                link("a"),
+                '<link name="b"><inertial><mass/>'
+                '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>',
+            ),
             r"link 'b': <mass> has no 'value' attribute",
         ),
-        (robot('<link name="b"><inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'), r"link 'b': <inertial> has no <mass>"),
-        (robot('<link name="b"><inertial><mass value="1"/></inertial></link>'), r"link 'b': <inertial> has no <inertia>"),
         (
-            robot('<link name="b"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0"/></inertial></link>'),
+            robot(
+                '<link name="b"><inertial><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+            ),
+            r"link 'b': <inertial> has no <mass>",
+        ),
+        (
+            robot('<link name="b"><inertial><mass value="1"/></inertial></link>'),
+            r"link 'b': <inertial> has no <inertia>",
+        ),
+        (
+            robot(
+                '<link name="b"><inertial><mass value="1"/>'
+                '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0"/></inertial></link>'
+            ),
             r"link 'b': <inertia> has no 'izz' attribute",
         ),
-        (bad_joint(joint("j", "revolute", "a", "b", extra='<mimic multiplier="1"/>')), r"joint 'j': <mimic> has no 'joint' attribute"),
+        (
+            bad_joint(joint("j", "revolute", "a", "b", extra='<mimic multiplier="1"/>')),
+            r"joint 'j': <mimic> has no 'joint' attribute",
+        ),
     ],
 )
 def test_missing_required_attribute(text, message):
@@ -657,13 +725,34 @@ def test_missing_required_attribute(text, message):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        (bad_joint(joint("j", "revolute", "a", "b").replace('xyz="0.0 0.0 0.0"', 'xyz="0 0 abc"', 1)), r"joint 'j': <origin xyz=\"0 0 abc\">: 'abc' is not a number"),
-        (bad_joint(joint("j", "revolute", "a", "b").replace('rpy="0.0 0.0 0.0"', 'rpy="0 0"')), r"joint 'j': <origin rpy=\"0 0\"> must be 3 numbers, got 2 values"),
-        (bad_joint(joint("j", "revolute", "a", "b", axis=None).replace("</joint>", '<axis xyz="0 1 nan"/></joint>')), r"<axis xyz=\"0 1 nan\">: 'nan' is not a finite number"),
-        (bad_joint(joint("j", "revolute", "a", "b", extra='<limit effort="lots"/>')), r"joint 'j': <limit effort=\"lots\">: 'lots' is not a number"),
-        (robot(link("a", 1.0, inertia=SIX).replace('<mass value="1.0"/>', '<mass value="heavy"/>')), r"link 'a': <mass value=\"heavy\">: 'heavy' is not a number"),
-        (robot(link("a", 1.0, inertia=SIX).replace('ixx="0.03"', 'ixx="1,5"')), r"link 'a': <inertia ixx=\"1,5\">: '1,5' is not a number"),
-        (robot(link("a", 1.0, inertia=SIX).replace('<origin xyz="0.0 0.0 0.0"', '<origin xyz="0 0 x"', 1)), r"link 'a': <origin xyz=\"0 0 x\">: 'x' is not a number"),
+        (
+            bad_joint(joint("j", "revolute", "a", "b").replace('xyz="0.0 0.0 0.0"', 'xyz="0 0 abc"', 1)),
+            r"joint 'j': <origin xyz=\"0 0 abc\">: 'abc' is not a number",
+        ),
+        (
+            bad_joint(joint("j", "revolute", "a", "b").replace('rpy="0.0 0.0 0.0"', 'rpy="0 0"')),
+            r"joint 'j': <origin rpy=\"0 0\"> must be 3 numbers, got 2 values",
+        ),
+        (
+            bad_joint(joint("j", "revolute", "a", "b", axis=None).replace("</joint>", '<axis xyz="0 1 nan"/></joint>')),
+            r"<axis xyz=\"0 1 nan\">: 'nan' is not a finite number",
+        ),
+        (
+            bad_joint(joint("j", "revolute", "a", "b", extra='<limit effort="lots"/>')),
+            r"joint 'j': <limit effort=\"lots\">: 'lots' is not a number",
+        ),
+        (
+            robot(link("a", 1.0, inertia=SIX).replace('<mass value="1.0"/>', '<mass value="heavy"/>')),
+            r"link 'a': <mass value=\"heavy\">: 'heavy' is not a number",
+        ),
+        (
+            robot(link("a", 1.0, inertia=SIX).replace('ixx="0.03"', 'ixx="1,5"')),
+            r"link 'a': <inertia ixx=\"1,5\">: '1,5' is not a number",
+        ),
+        (
+            robot(link("a", 1.0, inertia=SIX).replace('<origin xyz="0.0 0.0 0.0"', '<origin xyz="0 0 x"', 1)),
+            r"link 'a': <origin xyz=\"0 0 x\">: 'x' is not a number",
+        ),
     ],
 )
 def test_values_that_are_not_numbers(text, message):
@@ -681,7 +770,10 @@ def test_negative_mass_names_the_link():
     ("six", "message"),
     [
         ((1.0, 0, 0, 1.0, 0, 3.0), r"link 'l2' <inertial>: inertia not physically valid: .*triangle inequality"),
-        ((-1.0, 0, 0, 1.0, 0, 1.0), r"link 'l2' <inertial>: inertia not physically valid: a principal moment is negative"),
+        (
+            (-1.0, 0, 0, 1.0, 0, 1.0),
+            r"link 'l2' <inertial>: inertia not physically valid: a principal moment is negative",
+        ),
         ((1.0, 2.0, 0, 1.0, 0, 1.0), r"link 'l2' <inertial>: inertia not physically valid"),
     ],
 )
@@ -705,15 +797,18 @@ def test_unphysical_link_in_a_folded_subtree_is_caught_before_folding():
     """The hand's own inertia would hide the TCP's negative moment once summed: each link is checked on its own."""
     text = hand_urdf().replace(link("tcp"), link("tcp", 0.01, inertia=(-1e-4, 0, 0, 1e-4, 0, 1e-4)))
     (warning,) = load(text, tip_link="hand").warnings
-    assert warning.startswith("<robot_description>: link 'tcp' <inertial>: inertia not physically valid: a principal "
-                              "moment is negative")
+    assert warning.startswith(
+        "<robot_description>: link 'tcp' <inertial>: inertia not physically valid: a principal moment is negative"
+    )
 
 
 def test_zero_length_axis():
     with pytest.raises(ModelError, match=r"joint 'j2': <axis xyz> has zero length"):
         load(two_link().replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0 0 0"/>'))
     with pytest.raises(ModelError, match=r"joint 'f1': <axis xyz> has zero length"):  # also on a locked joint
-        text = hand_urdf().replace('<child link="left"/>', '<child link="left"/><axis xyz="0 0 0"/>')  # the first <axis> counts
+        text = hand_urdf().replace(
+            '<child link="left"/>', '<child link="left"/><axis xyz="0 0 0"/>'
+        )  # the first <axis> counts
         load(text, tip_link="hand")
 
 

@@ -156,7 +156,9 @@ def test_coriolis_coefficients_are_the_christoffel_symbols_of_D(lecture_form):
     for i in range(n):
         for c in range(n):
             for d in range(n):
-                christoffel = (sympy.diff(f.D[i, c], f.q[d]) + sympy.diff(f.D[i, d], f.q[c]) - sympy.diff(f.D[c, d], f.q[i])) / 2
+                christoffel = (
+                    sympy.diff(f.D[i, c], f.q[d]) + sympy.diff(f.D[i, d], f.q[c]) - sympy.diff(f.D[c, d], f.q[i])
+                ) / 2
                 assert is_zero(f.h[i, c, d] - christoffel)
     assert f.D == f.D.T
 
@@ -244,7 +246,8 @@ URDF_CHAIN = """<?xml version="1.0"?>
     <origin xyz="0.1 0 0.2" rpy="1.5707963267948966 0 0.4"/><axis xyz="0.3 0.5 0.8"/></joint>
   <joint name="fix" type="fixed"><parent link="b"/><child link="bracket"/><origin xyz="0.4 0 0" rpy="0 0.2 0"/></joint>
   <joint name="j3" type="prismatic"><parent link="bracket"/><child link="c"/>
-    <origin xyz="0 0.05 0" rpy="0 0 0"/><axis xyz="1 0 0"/><limit effort="50" lower="0" upper="0.5" velocity="1"/></joint>
+    <origin xyz="0 0.05 0" rpy="0 0 0"/><axis xyz="1 0 0"/>
+    <limit effort="50" lower="0" upper="0.5" velocity="1"/></joint>
 </robot>
 """
 
@@ -385,11 +388,20 @@ def test_puma_file_reproduces_the_published_model_exactly():
         mass=np.array([b.mass for b in bodies]),
         com=np.array([b.com for b in bodies]),
     )
-    geometry = [(0, np.pi / 2, 0), (0.4318, 0, 0), (0.0203, -np.pi / 2, 0.15005), (0, np.pi / 2, 0.4318), (0, -np.pi / 2, 0), (0, 0, 0)]
+    geometry = [
+        (0, np.pi / 2, 0),
+        (0.4318, 0, 0),
+        (0.0203, -np.pi / 2, 0.15005),
+        (0, np.pi / 2, 0.4318),
+        (0, -np.pi / 2, 0),
+        (0, 0, 0),
+    ]
     q = np.zeros(6)
     for k, (a, alpha, d) in enumerate(geometry):  # the DH table as published, through the file's frames
         A = explicit.link_transforms(model.chain, q)[k]
-        expected = np.array([[1, 0, 0, a], [0, np.cos(alpha), -np.sin(alpha), 0], [0, np.sin(alpha), np.cos(alpha), d], [0, 0, 0, 1]])
+        expected = np.array(
+            [[1, 0, 0, a], [0, np.cos(alpha), -np.sin(alpha), 0], [0, np.sin(alpha), np.cos(alpha), d], [0, 0, 0, 1]]
+        )
         np.testing.assert_allclose(A, expected, atol=1e-15)
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -467,7 +479,9 @@ def test_symbolic_and_slender_need_a_dh_file(urdf_path):
 
 def test_a_parameter_named_like_a_joint_variable_is_refused(tmp_path):
     path = tmp_path / "clash.yaml"
-    path.write_text("parameters: {q1: 0.5}\ngravity: [0, 0, -9.81]\njoints:\n  - {type: revolute, a: q1, link: {mass: 1}}\n")
+    path.write_text(
+        "parameters: {q1: 0.5}\ngravity: [0, 0, -9.81]\njoints:\n  - {type: revolute, a: q1, link: {mass: 1}}\n"
+    )
     assert derive(path).dof == 1  # numerically the name is harmless
     with pytest.raises(ModelError, match="'q1' is also the name of a joint variable"):
         derive(path, symbolic=True)

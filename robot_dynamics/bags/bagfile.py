@@ -67,8 +67,20 @@ def _reader_errors() -> tuple[type[BaseException], ...]:
 
     # Corrupt bytes surface as whatever the parsing step trips over: a bad length overflows a seek, a bad opcode
     # indexes past an end, lz4 raises RuntimeError. Caught only around rosbags' own reading calls.
-    errors: list[type[BaseException]] = [ReaderError, apsw.Error, struct.error, OSError, EOFError, ValueError, KeyError,
-                                         TypeError, IndexError, ArithmeticError, RuntimeError, MemoryError]
+    errors: list[type[BaseException]] = [
+        ReaderError,
+        apsw.Error,
+        struct.error,
+        OSError,
+        EOFError,
+        ValueError,
+        KeyError,
+        TypeError,
+        IndexError,
+        ArithmeticError,
+        RuntimeError,
+        MemoryError,
+    ]
     try:
         from backports import zstd
 
@@ -169,7 +181,9 @@ class BagReader:
         for chunk in self.batches(connections, 256, start_ns):
             yield from chunk
 
-    def batches(self, connections: Sequence[Any], size: int, start_ns: int | None = None) -> Iterator[list[tuple[Any, int, bytes]]]:
+    def batches(
+        self, connections: Sequence[Any], size: int, start_ns: int | None = None
+    ) -> Iterator[list[tuple[Any, int, bytes]]]:
         """The same messages in lists of up to `size` (one Python layer less per message than `messages`)."""
         errors = _reader_errors()
         iterator = self.reader.messages(connections=list(connections), start=start_ns)
@@ -197,8 +211,10 @@ def _check_rows(chunk: list[tuple[Any, int, bytes]], path: Path, before: int) ->
             problem = f"data that is {type(data).__name__}, not bytes"
         else:
             continue
-        raise BagError(f"cannot read bag {path}: message {before + k + 1} in its sqlite3 database has {problem} "
-                       "(a damaged or edited row)")
+        raise BagError(
+            f"cannot read bag {path}: message {before + k + 1} in its sqlite3 database has {problem} "
+            "(a damaged or edited row)"
+        )
 
 
 def _one_line(exc: BaseException) -> str:
@@ -214,8 +230,17 @@ def qos_profile(*, depth: int = 10, reliability: str = "reliable", durability: s
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     zero = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, depth, QosReliability[reliability.upper()], QosDurability[durability.upper()],
-               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        QosReliability[reliability.upper()],
+        QosDurability[durability.upper()],
+        zero,
+        zero,
+        QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
 
 
 def qos_from_rclpy(profile: Any) -> Any:
@@ -226,10 +251,17 @@ def qos_from_rclpy(profile: Any) -> Any:
         ns = int(d.nanoseconds)
         return QosTime(ns // _NS, ns % _NS)
 
-    return Qos(QosHistory(int(profile.history)), int(profile.depth), QosReliability(int(profile.reliability)),
-               QosDurability(int(profile.durability)), duration(profile.deadline), duration(profile.lifespan),
-               QosLiveliness(int(profile.liveliness)), duration(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        QosHistory(int(profile.history)),
+        int(profile.depth),
+        QosReliability(int(profile.reliability)),
+        QosDurability(int(profile.durability)),
+        duration(profile.deadline),
+        duration(profile.lifespan),
+        QosLiveliness(int(profile.liveliness)),
+        duration(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 # ---------------------------------------------------------------------------------------------- writing
@@ -270,7 +302,9 @@ class BagWriter:
         else:
             self.abort()
 
-    def add_topic(self, topic: str, msgtype: str, *, qos: Sequence[Any] = (), msgdef: str | None = None, rihs01: str | None = None) -> Any:
+    def add_topic(
+        self, topic: str, msgtype: str, *, qos: Sequence[Any] = (), msgdef: str | None = None, rihs01: str | None = None
+    ) -> Any:
         """A connection for `topic`; the definition comes from the Jazzy typestore unless msgdef/rihs01 are given."""
         if msgdef is None or rihs01 is None:
             if self._types is None:
@@ -287,7 +321,9 @@ class BagWriter:
         self._writer.write(connection, int(timestamp_ns), data)
         self.count += 1
 
-    def write_block(self, connections: Sequence[Any], timestamps_ns: NDArray[np.int64], messages: Sequence[Encoded | Rows]) -> None:
+    def write_block(
+        self, connections: Sequence[Any], timestamps_ns: NDArray[np.int64], messages: Sequence[Encoded | Rows]
+    ) -> None:
         """N messages on each connection, interleaved: for i in 0..N-1, message i of messages[k] on connections[k],
         all at timestamps_ns[i]. Each messages[k] is an `Encoded` batch or an (N, size) array of CDR rows."""
         timestamps = np.asarray(timestamps_ns, dtype=np.int64)

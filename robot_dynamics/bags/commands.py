@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-from typing import Callable
+from collections.abc import Callable
 
 from robot_dynamics.cli import positive_float
 
@@ -49,27 +49,52 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _add_replay(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "replay", help="publish a bag's messages with their recorded timing (like `ros2 bag play`)",
+        "replay",
+        help="publish a bag's messages with their recorded timing (like `ros2 bag play`)",
         description="Publish the messages of a bag's topics over ROS 2 with their recorded timing, scaled by --rate. "
         "Stops at the end (or never, with --loop) and on Ctrl-C.",
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
-    p.add_argument("--topic", action="append", metavar="TOPIC", help=f"a topic to publish; repeat for more (default {DEFAULT_TOPIC})")
-    p.add_argument("--rate", type=positive_float, default=1.0, metavar="R", help="playback speed factor (default 1: as recorded)")
+    p.add_argument(
+        "--topic",
+        action="append",
+        metavar="TOPIC",
+        help=f"a topic to publish; repeat for more (default {DEFAULT_TOPIC})",
+    )
+    p.add_argument(
+        "--rate", type=positive_float, default=1.0, metavar="R", help="playback speed factor (default 1: as recorded)"
+    )
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--start", type=_non_negative, default=0.0, metavar="S", help="skip the first S seconds of the bag")
-    p.add_argument("--clock", nargs="?", type=positive_float, const=40.0, default=None, metavar="HZ",
-                   help="also publish /clock (bag time) at HZ (default 40), for nodes with use_sim_time")
-    p.add_argument("--remap", action="append", type=_remap, default=[], metavar="FROM:=TO", help="publish topic FROM as TO")
-    p.add_argument("--wait-for-subscribers", type=_non_negative, default=0.0, metavar="S",
-                   help="before starting, wait up to S seconds until every topic has a subscriber")
-    p.add_argument("--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S seconds before the first message")
+    p.add_argument(
+        "--clock",
+        nargs="?",
+        type=positive_float,
+        const=40.0,
+        default=None,
+        metavar="HZ",
+        help="also publish /clock (bag time) at HZ (default 40), for nodes with use_sim_time",
+    )
+    p.add_argument(
+        "--remap", action="append", type=_remap, default=[], metavar="FROM:=TO", help="publish topic FROM as TO"
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=_non_negative,
+        default=0.0,
+        metavar="S",
+        help="before starting, wait up to S seconds until every topic has a subscriber",
+    )
+    p.add_argument(
+        "--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S seconds before the first message"
+    )
     p.set_defaults(run=_lazy("replay"))
 
 
 def _add_record(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "record", help="record topics into a rosbag2 until Ctrl-C (like `ros2 bag record`)",
+        "record",
+        help="record topics into a rosbag2 until Ctrl-C (like `ros2 bag record`)",
         description="Record topics of any message type into a new rosbag2. Topics that do not exist yet are "
         "subscribed when they appear. Ctrl-C (or SIGTERM) stops: everything received is written and the bag is closed.",
     )
@@ -83,55 +108,101 @@ def _add_record(subparsers: argparse._SubParsersAction) -> None:
 
 def _add_process(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "process", help="compute every message's torques and terms offline: an output bag, CSV and plot",
+        "process",
+        help="compute every message's torques and terms offline: an output bag, CSV and plot",
         description="Compute τ and its terms for every JointState of a bag, in batches, with the node's model, "
         "checks and acceleration source; write a bag with the node's output topics and types, and optionally a "
         "CSV (one row per message) and a PNG (one panel per joint). Messages the node would reject are rejected "
-        "here too and counted by reason. Node parameters come from --params (the node's parameters file) and the flags below.",
+        "here too and counted by reason. Node parameters come from --params (the node's parameters file) and the "
+        "flags below.",
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
-    p.add_argument("--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params")
+    p.add_argument(
+        "--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
+    )
     p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
     p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
     p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
     p.add_argument("--topic", default=DEFAULT_TOPIC, help=f"input JointState topic (default {DEFAULT_TOPIC})")
-    p.add_argument("--acceleration-source", choices=ACCELERATION_SOURCES,
-                   help="q̈ from the JointState effort (message), from differentiated velocities, or zero (default: message)")
-    p.add_argument("--cutoff", type=positive_float, metavar="HZ", help="low-pass cut-off for differentiate (default 50)")
+    p.add_argument(
+        "--acceleration-source",
+        choices=ACCELERATION_SOURCES,
+        help="q̈ from the JointState effort (message), from differentiated velocities, or zero (default: message)",
+    )
+    p.add_argument(
+        "--cutoff", type=positive_float, metavar="HZ", help="low-pass cut-off for differentiate (default 50)"
+    )
     p.add_argument("--mass-matrix", action="store_true", help="also write D(q) on <node>/mass_matrix")
     p.add_argument("--no-clamp", action="store_true", help="do not clamp effort_commands to the effort limits")
-    p.add_argument("--command-terms", metavar="T1,T2", help="the terms summed into effort_commands, e.g. gravity "
-                   "(default: all; the node's command_terms)")
-    p.add_argument("--trajectory-topic", action="append", metavar="TOPIC",
-                   help="a JointTrajectory topic to annotate (repeat for more; default: every one in the bag)")
-    p.add_argument("--strict-inertia", action="store_true",
-                   help="refuse a model with a physically invalid inertia (default: load it with a warning)")
-    p.add_argument("--drive-file", metavar="FILE",
-                   help="drive file (YAML) whose joints' drives replace the model file's (else drive_file from "
-                   "--params)")
-    p.add_argument("--node", default=DEFAULT_NODE, metavar="NAME",
-                   help=f"the node's fully qualified name, for the output topic names (default {DEFAULT_NODE})")
+    p.add_argument(
+        "--command-terms",
+        metavar="T1,T2",
+        help="the terms summed into effort_commands, e.g. gravity (default: all; the node's command_terms)",
+    )
+    p.add_argument(
+        "--trajectory-topic",
+        action="append",
+        metavar="TOPIC",
+        help="a JointTrajectory topic to annotate (repeat for more; default: every one in the bag)",
+    )
+    p.add_argument(
+        "--strict-inertia",
+        action="store_true",
+        help="refuse a model with a physically invalid inertia (default: load it with a warning)",
+    )
+    p.add_argument(
+        "--drive-file",
+        metavar="FILE",
+        help="drive file (YAML) whose joints' drives replace the model file's (else drive_file from --params)",
+    )
+    p.add_argument(
+        "--node",
+        default=DEFAULT_NODE,
+        metavar="NAME",
+        help=f"the node's fully qualified name, for the output topic names (default {DEFAULT_NODE})",
+    )
     p.add_argument("-o", "--output", required=True, metavar="OUT_BAG", help="the output bag directory to create")
-    p.add_argument("-s", "--storage", choices=STORAGES, default="mcap",
-                   help="output storage format (default mcap, as Jazzy's ros2 bag; sqlite3 writes several times slower)")
+    p.add_argument(
+        "-s",
+        "--storage",
+        choices=STORAGES,
+        default="mcap",
+        help="output storage format (default mcap, as Jazzy's ros2 bag; sqlite3 writes several times slower)",
+    )
     p.add_argument("--csv", metavar="FILE", help="also write one CSV row per processed message")
     p.add_argument("--plot", metavar="FILE.png", help="also plot q, τ and its terms per joint")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="show a progress bar (default: when stderr is a terminal)")
-    p.add_argument("--batch-size", type=int, default=16384, metavar="N",
-                   help="messages per batch (default 16384; smaller: less memory, a quicker Ctrl-C, slower)")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress bar (default: when stderr is a terminal)",
+    )
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=16384,
+        metavar="N",
+        help="messages per batch (default 16384; smaller: less memory, a quicker Ctrl-C, slower)",
+    )
     p.set_defaults(run=_lazy("process"))
 
 
 def _add_inspect(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "inspect", help="a live terminal table of the node's per-joint terms, τ and input rate",
+        "inspect",
+        help="a live terminal table of the node's per-joint terms, τ and input rate",
         description="Subscribe to the node's outputs and show, per joint, q, q̇, τ and each term, with the input "
         "rate and the node's status from /diagnostics. Ctrl-C quits.",
     )
-    p.add_argument("--namespace", default=DEFAULT_NODE, metavar="NS",
-                   help=f"the node's private namespace, where torques/inertia/... are (default {DEFAULT_NODE})")
-    p.add_argument("--refresh", type=positive_float, default=4.0, metavar="HZ", help="screen updates per second (default 4)")
+    p.add_argument(
+        "--namespace",
+        default=DEFAULT_NODE,
+        metavar="NS",
+        help=f"the node's private namespace, where torques/inertia/... are (default {DEFAULT_NODE})",
+    )
+    p.add_argument(
+        "--refresh", type=positive_float, default=4.0, metavar="HZ", help="screen updates per second (default 4)"
+    )
     p.add_argument("--once", action="store_true", help="print one table when every term has arrived, then exit")
     p.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="give up after S seconds (exit 1)")
     p.set_defaults(run=_lazy("inspect"))

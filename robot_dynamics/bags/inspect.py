@@ -140,7 +140,8 @@ class Inspector:
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)  # receives from reliable publishers too
         base = self.namespace.rstrip("/")
         self._subscriptions = [
-            node.create_subscription(JointState, f"{base}/{topic}", self._taker(topic), qos) for topic in ("torques", *TERMS)
+            node.create_subscription(JointState, f"{base}/{topic}", self._taker(topic), qos)
+            for topic in ("torques", *TERMS)
         ]
         self._subscriptions.append(node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10))
 
@@ -154,7 +155,14 @@ class Inspector:
                 self.latest.diagnostics_message = status.message
 
 
-def inspect(namespace: str, *, refresh_hz: float = 4.0, once: bool = False, timeout: float | None = None, stream: IO[str] | None = None) -> int:
+def inspect(
+    namespace: str,
+    *,
+    refresh_hz: float = 4.0,
+    once: bool = False,
+    timeout: float | None = None,
+    stream: IO[str] | None = None,
+) -> int:
     """Run the view until Ctrl-C (or the first complete table with `once`); the exit code."""
     stream = sys.stdout if stream is None else stream
     tty = stream.isatty()
@@ -171,7 +179,9 @@ def inspect(namespace: str, *, refresh_hz: float = 4.0, once: bool = False, time
             if complete and first_complete is None:
                 first_complete = now
             # --once waits a moment for the rate to mean something (a few arrivals, or a second of none).
-            settled = not once or (first_complete is not None and (len(latest.arrivals) >= ONCE_ARRIVALS or now - first_complete >= 1.0))
+            settled = not once or (
+                first_complete is not None and (len(latest.arrivals) >= ONCE_ARRIVALS or now - first_complete >= 1.0)
+            )
             if complete and settled:
                 table = render(latest, inspector.namespace)
                 stream.write((CLEAR + table + "\n") if tty else (table + "\n\n"))
@@ -180,9 +190,14 @@ def inspect(namespace: str, *, refresh_hz: float = 4.0, once: bool = False, time
                 if once:
                     return 0
             if timeout is not None and first_complete is None and now - t0 > timeout and not latest.complete:
-                missing = [f"{inspector.namespace.rstrip('/')}/{t}" for t in latest.missing()] or ["one stamp on every term topic"]
-                print(f"robot-dynamics inspect: warning: nothing on {', '.join(missing)} within {timeout:g} s "
-                      "(is the node running, in this ROS_DOMAIN_ID, under that namespace?)", file=sys.stderr)
+                missing = [f"{inspector.namespace.rstrip('/')}/{t}" for t in latest.missing()] or [
+                    "one stamp on every term topic"
+                ]
+                print(
+                    f"robot-dynamics inspect: warning: nothing on {', '.join(missing)} within {timeout:g} s "
+                    "(is the node running, in this ROS_DOMAIN_ID, under that namespace?)",
+                    file=sys.stderr,
+                )
                 return EXIT_NOTHING
         return EXIT_INTERRUPTED if once else 0  # --once stopped before its table; otherwise Ctrl-C is the way out
 
@@ -194,8 +209,10 @@ def run(args: Any) -> int:
     namespace = args.namespace if args.namespace.startswith("/") else f"/{args.namespace}"
     try:
         validate_namespace(namespace.rstrip("/") or "/")
-    except Exception as exc:  # noqa: BLE001 — rclpy's InvalidNamespaceException: one line, exit 2
-        raise ModelError(f"--namespace {args.namespace!r} is not a ROS namespace: {' '.join(str(exc).split())}") from None
+    except Exception as exc:
+        raise ModelError(
+            f"--namespace {args.namespace!r} is not a ROS namespace: {' '.join(str(exc).split())}"
+        ) from None
     return inspect(namespace, refresh_hz=args.refresh, once=args.once, timeout=args.timeout)
 
 

@@ -73,7 +73,9 @@ class McapRecords:
         return np.tile(np.array(self.record_sizes, dtype=np.int64), n)
 
 
-def mcap_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64], flat: Rows, sizes: NDArray[np.int64]) -> None:
+def mcap_block(
+    writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64], flat: Rows, sizes: NDArray[np.int64]
+) -> None:
     """McapWriter.write for every message of the block, without a Python call per message.
 
     rosbags appends each record to the pending chunk and closes the chunk as soon as it is larger than
@@ -107,7 +109,9 @@ def mcap_block(writer: Any, cids: Sequence[int], timestamps: NDArray[np.int64], 
     count_block(writer, cids, timestamps)
 
 
-def _index_entries(cids: Sequence[int], first: int, ts: NDArray[np.int64], offsets: NDArray[np.int64]) -> list[tuple[int, tuple[Any, Any]]]:
+def _index_entries(
+    cids: Sequence[int], first: int, ts: NDArray[np.int64], offsets: NDArray[np.int64]
+) -> list[tuple[int, tuple[Any, Any]]]:
     """(channel, (timestamps, offsets)) of the records first, first+1, …: record r is on channel cids[r % K].
 
     Channels come in order of first appearance — the order in which McapWriter's defaultdict meets them, which
@@ -147,7 +151,12 @@ def _mcap_write_chunk(storage: Any, data: memoryview, entries: list[tuple[int, A
     compression = storage.compression.encode()
     bio = storage.bio
     chunk_start = bio.tell()
-    head = struct.pack("<QQQI", start, end, size, 0) + struct.pack("<I", len(compression)) + compression + struct.pack("<Q", compressed)
+    head = (
+        struct.pack("<QQQI", start, end, size, 0)
+        + struct.pack("<I", len(compression))
+        + compression
+        + struct.pack("<Q", compressed)
+    )
     bio.write(struct.pack("<BQ", 0x06, len(head) + compressed))
     bio.write(head)
     for p in parts:

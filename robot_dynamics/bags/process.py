@@ -53,7 +53,7 @@ EXIT_INTERRUPTED = 130
 Rows = NDArray[np.uint8]
 
 
-# ---------------------------------------------------------------------------------------------- the node's configuration
+# ------------------------------------------------------------------------------------------ the node's configuration
 @dataclass(frozen=True)
 class NodeOptions:
     """How the node would be configured: its parameters file, and flags that override it (None: not given)."""
@@ -130,8 +130,9 @@ def node_setup(options: NodeOptions) -> NodeSetup:
     for output in pipeline.outputs(config.publish_mass_matrix, live=False):
         name = resolve_topic(output.topic, options.node)
         topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given),
-                     pipeline.model.warnings)
+    return NodeSetup(
+        pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given), pipeline.model.warnings
+    )
 
 
 def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[str, Any], list[str]]:
@@ -231,8 +232,16 @@ class Outputs:
             self.plot.add(result, measured)
 
 
-def _run_batches(reader: BagReader, connections: Sequence[Any], setup: NodeSetup, outputs: Outputs,
-                 options: ProcessOptions, total: int, report: Report, stop: GracefulStop) -> None:
+def _run_batches(
+    reader: BagReader,
+    connections: Sequence[Any],
+    setup: NodeSetup,
+    outputs: Outputs,
+    options: ProcessOptions,
+    total: int,
+    report: Report,
+    stop: GracefulStop,
+) -> None:
     """Read, evaluate and write batch by batch until the end of the topic or a stop request."""
     progress = Progress(total, sys.stderr.isatty() if options.progress is None else options.progress)
     tally = Tally()
@@ -263,8 +272,9 @@ def _run_batches(reader: BagReader, connections: Sequence[Any], setup: NodeSetup
     report.residuals = residuals if residuals is not None and residuals.any else None
     report.rejected, report.rejected_summary = tally.total, tally.summary()
     if report.processed == 0:
-        raise BagError(f"none of the {report.read} messages on {options.topic} could be processed: "
-                       f"{report.rejected_summary}")
+        raise BagError(
+            f"none of the {report.read} messages on {options.topic} could be processed: {report.rejected_summary}"
+        )
 
 
 def _inputs(reader: BagReader, options: ProcessOptions) -> tuple[list[Any], list[Any]]:
@@ -308,10 +318,24 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
                 report.write_mode = writer.bulk
                 if writer.bulk == "per-message":
                     print(f"note: {slow_path_reason()}", file=sys.stderr)
-                connections_out = [writer.add_topic(t.name, t.output.msgtype, qos=[qos_profile(depth=t.depth, reliability=t.reliability)])
-                                   for t in setup.topics] if total else []
-                outputs = Outputs(writer, connections_out, setup.topics, Encoder(joint_names), csv,
-                                  PlotData() if options.plot is not None and total else None)
+                connections_out = (
+                    [
+                        writer.add_topic(
+                            t.name, t.output.msgtype, qos=[qos_profile(depth=t.depth, reliability=t.reliability)]
+                        )
+                        for t in setup.topics
+                    ]
+                    if total
+                    else []
+                )
+                outputs = Outputs(
+                    writer,
+                    connections_out,
+                    setup.topics,
+                    Encoder(joint_names),
+                    csv,
+                    PlotData() if options.plot is not None and total else None,
+                )
                 if total:
                     _run_batches(reader, connections, setup, outputs, options, total, report, stop)
                 else:
@@ -343,9 +367,11 @@ def slow_path_reason() -> str:
 
     from robot_dynamics.bags.bagfile import BULK_TESTED_ROSBAGS
 
-    return (f"rosbags {version('rosbags')} is not a version the fast bag writer was checked against "
-            f"({', '.join(BULK_TESTED_ROSBAGS)}): writing message by message, several times slower "
-            f"(pip install rosbags=={BULK_TESTED_ROSBAGS[-1]})")
+    return (
+        f"rosbags {version('rosbags')} is not a version the fast bag writer was checked against "
+        f"({', '.join(BULK_TESTED_ROSBAGS)}): writing message by message, several times slower "
+        f"(pip install rosbags=={BULK_TESTED_ROSBAGS[-1]})"
+    )
 
 
 def _print_report(report: Report, options: ProcessOptions, stream: IO[str]) -> None:
@@ -353,13 +379,17 @@ def _print_report(report: Report, options: ProcessOptions, stream: IO[str]) -> N
     lead = "interrupted: " if report.interrupted else ""
     if report.read or not report.trajectories:
         print(
-            f"{lead}processed {report.processed} of {report.read} messages on {options.topic} in {report.seconds:.2f} s "
-            f"({rate:,.0f} msg/s) → {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} messages)",
+            f"{lead}processed {report.processed} of {report.read} messages on {options.topic} "
+            f"in {report.seconds:.2f} s ({rate:,.0f} msg/s) → {options.output} "
+            f"({report.storage}, {len(report.topics)} topics, {report.written} messages)",
             file=stream,
         )
     else:
-        print(f"{lead}wrote {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} "
-              f"messages) in {report.seconds:.2f} s", file=stream)
+        print(
+            f"{lead}wrote {options.output} ({report.storage}, {len(report.topics)} topics, {report.written} "
+            f"messages) in {report.seconds:.2f} s",
+            file=stream,
+        )
     if report.rejected:
         print(f"rejected {report.rejected}: {report.rejected_summary}", file=stream)
     if report.clamped_messages:
@@ -378,17 +408,28 @@ def _print_report(report: Report, options: ProcessOptions, stream: IO[str]) -> N
 def run(args: Any) -> int:
     """The `process` subcommand."""
     node = NodeOptions(
-        model=args.model, params=Path(args.params) if args.params else None, base_link=args.base_link, tip_link=args.tip_link,
-        acceleration_source=args.acceleration_source, cutoff_hz=args.cutoff, mass_matrix=True if args.mass_matrix else None,
-        clamp=False if args.no_clamp else None, node=fully_qualified(args.node),
+        model=args.model,
+        params=Path(args.params) if args.params else None,
+        base_link=args.base_link,
+        tip_link=args.tip_link,
+        acceleration_source=args.acceleration_source,
+        cutoff_hz=args.cutoff,
+        mass_matrix=True if args.mass_matrix else None,
+        clamp=False if args.no_clamp else None,
+        node=fully_qualified(args.node),
         command_terms=tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None,
         strict_inertia=True if getattr(args, "strict_inertia", False) else None,
         drive_file=getattr(args, "drive_file", None),
     )
     options = ProcessOptions(
-        bag=Path(args.bag), output=Path(args.output), topic=args.topic, storage=args.storage or "mcap",
-        csv=Path(args.csv) if args.csv else None, plot=Path(args.plot) if args.plot else None,
-        progress=args.progress, batch_size=max(1, args.batch_size),
+        bag=Path(args.bag),
+        output=Path(args.output),
+        topic=args.topic,
+        storage=args.storage or "mcap",
+        csv=Path(args.csv) if args.csv else None,
+        plot=Path(args.plot) if args.plot else None,
+        progress=args.progress,
+        batch_size=max(1, args.batch_size),
         trajectory_topics=tuple(args.trajectory_topic) if args.trajectory_topic else None,
     )
     report = process(options, node)

@@ -31,10 +31,12 @@ class Batch:
     datas: list[bytes]
 
 
-def batches(reader: BagReader, connections: Sequence[Any], size: int = BATCH_SIZE,
-            on_read: Callable[[int], None] | None = None) -> Iterator[Batch]:
+def batches(
+    reader: BagReader, connections: Sequence[Any], size: int = BATCH_SIZE, on_read: Callable[[int], None] | None = None
+) -> Iterator[Batch]:
     """The topic's messages, `size` at a time, in log-time order, read ahead in a thread (see `read_ahead`);
     `on_read` hears of every PROGRESS_STEP messages read (the progress bar)."""
+
     def batch(chunk: list[Any]) -> Batch:
         _, log_ns, datas = zip(*chunk)
         return Batch(np.fromiter(log_ns, dtype=np.int64, count=len(chunk)), list(datas))
@@ -87,7 +89,7 @@ def read_ahead(items: Iterator[Any], depth: int = READ_AHEAD) -> Iterator[Any]:
                 if not put(item):
                     return
             put(_END)
-        except BaseException as exc:  # noqa: BLE001 - handed to the consumer, which raises it
+        except BaseException as exc:
             put(_Failed(exc))
 
     thread = threading.Thread(target=work, name="bag-read-ahead", daemon=True)

@@ -146,8 +146,11 @@ def record(options: RecordOptions, stream: Any = None) -> RecordReport:
     if not options.topics and not options.all_topics:
         raise BagError("nothing to record: name the topics, or give --all")
     report = RecordReport()
-    with GracefulStop() as stop, tool_node(NODE_NAME) as (node, executor), \
-            BagWriter(options.output, options.storage, bulk=False) as writer:
+    with (
+        GracefulStop() as stop,
+        tool_node(NODE_NAME) as (node, executor),
+        BagWriter(options.output, options.storage, bulk=False) as writer,
+    ):
         recorder = Recorder(node, writer, options)
         t0 = time.monotonic()
         end = t0 + options.duration if options.duration else float("inf")
@@ -164,7 +167,11 @@ def record(options: RecordOptions, stream: Any = None) -> RecordReport:
         report.topics = {topic: entry.count for topic, entry in recorder.recorded.items()}
         report.seconds = time.monotonic() - t0
     counts = ", ".join(f"{topic} {n}" for topic, n in sorted(report.topics.items())) or "no topics"
-    print(f"record: wrote {report.total} messages to {options.output} in {report.seconds:.1f} s ({counts})", file=stream, flush=True)
+    print(
+        f"record: wrote {report.total} messages to {options.output} in {report.seconds:.1f} s ({counts})",
+        file=stream,
+        flush=True,
+    )
     for warning in record_warnings(options, report):
         print(f"record: warning: {warning}", file=sys.stderr, flush=True)
     return report
@@ -184,8 +191,9 @@ def record_warnings(options: RecordOptions, report: RecordReport) -> list[str]:
 def run(args: Any) -> int:
     """The `record` subcommand."""
     topics = tuple(t if t.startswith("/") else f"/{t}" for t in args.topics)  # the graph lists absolute names
-    options = RecordOptions(output=Path(args.output), topics=topics, all_topics=args.all, storage=args.storage,
-                            duration=args.duration)
+    options = RecordOptions(
+        output=Path(args.output), topics=topics, all_topics=args.all, storage=args.storage, duration=args.duration
+    )
     report = record(options)
     return EXIT_NOTHING if report.total == 0 else 0
 

@@ -106,7 +106,9 @@ class ClockPublisher:
         from rosgraph_msgs.msg import Clock
 
         self._msg = Clock()
-        self._publisher = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._publisher = node.create_publisher(
+            Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
         self.period = 1.0 / hz
         self.next = time.monotonic()
 
@@ -133,7 +135,9 @@ class Player:
         for c in self.connections:
             if c.topic not in by_topic:
                 name = options.remaps.get(c.topic, c.topic)
-                by_topic[c.topic] = node.create_publisher(message_class(c.msgtype), name, rclpy_qos(c.ext.offered_qos_profiles))
+                by_topic[c.topic] = node.create_publisher(
+                    message_class(c.msgtype), name, rclpy_qos(c.ext.offered_qos_profiles)
+                )
             self.publishers[c.id] = by_topic[c.topic]
         self.by_topic = by_topic
         self.clock = ClockPublisher(node, options.clock_hz) if options.clock_hz else None
@@ -192,8 +196,11 @@ def replay(options: ReplayOptions, stream: Any = None) -> ReplayReport:
         player = Player(node, reader, options)
         if options.wait_for_subscribers > 0 and not player.wait_for_subscribers(stop) and not stop.requested:
             missing = [t for t, p in player.by_topic.items() if p.get_subscription_count() == 0]
-            print(f"replay: no subscriber on {', '.join(missing)} after {options.wait_for_subscribers:g} s; starting anyway",
-                  file=sys.stderr)
+            print(
+                f"replay: no subscriber on {', '.join(missing)} after {options.wait_for_subscribers:g} s; "
+                "starting anyway",
+                file=sys.stderr,
+            )
         if options.delay > 0:
             stop.wait(options.delay)
         t0 = time.monotonic()
@@ -209,11 +216,19 @@ def replay(options: ReplayOptions, stream: Any = None) -> ReplayReport:
         report.silent = [] if report.stopped else [t for t in player.by_topic if t not in player.published_on]
     topics = ", ".join(options.remaps.get(t, t) for t in options.topics)
     how = "stopped after" if report.stopped else "published"
-    print(f"replay: {how} {report.published} messages on {topics} in {report.seconds:.2f} s"
-          + (f" ({report.loops} passes)" if options.loop else ""), file=stream, flush=True)
+    print(
+        f"replay: {how} {report.published} messages on {topics} in {report.seconds:.2f} s"
+        + (f" ({report.loops} passes)" if options.loop else ""),
+        file=stream,
+        flush=True,
+    )
     for topic in report.silent:
-        print(f"replay: warning: {topic} had no message to publish" + (f" after --start {options.start:g} s"
-              if options.start else ""), file=sys.stderr, flush=True)
+        print(
+            f"replay: warning: {topic} had no message to publish"
+            + (f" after --start {options.start:g} s" if options.start else ""),
+            file=sys.stderr,
+            flush=True,
+        )
     if report.published == 0 and not report.stopped:
         print("replay: warning: nothing was published", file=sys.stderr, flush=True)
     return report
@@ -222,8 +237,15 @@ def replay(options: ReplayOptions, stream: Any = None) -> ReplayReport:
 def run(args: Any) -> int:
     """The `replay` subcommand."""
     options = ReplayOptions(
-        bag=Path(args.bag), topics=tuple(args.topic or (DEFAULT_TOPIC,)), rate=args.rate, loop=args.loop, start=args.start,
-        clock_hz=args.clock, remaps=dict(args.remap), wait_for_subscribers=args.wait_for_subscribers, delay=args.delay,
+        bag=Path(args.bag),
+        topics=tuple(args.topic or (DEFAULT_TOPIC,)),
+        rate=args.rate,
+        loop=args.loop,
+        start=args.start,
+        clock_hz=args.clock,
+        remaps=dict(args.remap),
+        wait_for_subscribers=args.wait_for_subscribers,
+        delay=args.delay,
     )
     report = replay(options)
     if report.stopped and not options.loop:

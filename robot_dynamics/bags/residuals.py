@@ -81,8 +81,10 @@ class Residuals:
         """The report: a row per joint."""
         width = max(8, *(len(j) for j in self.joint_names))
         head = f"  {'joint':<{width}} {'RMS':>11} {'max |e|':>11} {'mean':>11} {'samples':>8}"
-        rows = [f"  {j:<{width}} {r:11.4e} {m:11.4e} {a:11.4e} {c:8d}"
-                for j, r, m, a, c in zip(self.joint_names, self.rms(), self.largest, self.mean(), self.count)]
+        rows = [
+            f"  {j:<{width}} {r:11.4e} {m:11.4e} {a:11.4e} {c:8d}"
+            for j, r, m, a, c in zip(self.joint_names, self.rms(), self.largest, self.mean(), self.count)
+        ]
         return ["residual: measured − model effort (N·m or N), every term, unclamped", head, *rows]
 
 
@@ -100,7 +102,9 @@ def effort_is_not_acceleration(result: BatchEvaluation) -> str | None:
     scale = float(np.sqrt(np.mean(differentiated**2)))
     if mismatch <= MISMATCH * scale + FLOOR:
         return None
-    return (f"the JointStates' effort does not look like q̈: it differs from q̈ differentiated from their velocities "
-            f"by {mismatch:.3g} RMS (that q̈ itself: {scale:.3g} RMS). Measured torques, as a joint_state_broadcaster "
-            "publishes? --acceleration-source message reads effort as q̈; use differentiate (and get the residuals "
-            "against the measured torque) or zero")
+    return (
+        f"the JointStates' effort does not look like q̈: it differs from q̈ differentiated from their velocities "
+        f"by {mismatch:.3g} RMS (that q̈ itself: {scale:.3g} RMS). Measured torques, as a joint_state_broadcaster "
+        "publishes? --acceleration-source message reads effort as q̈; use differentiate (and get the residuals "
+        "against the measured torque) or zero"
+    )

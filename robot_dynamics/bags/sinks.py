@@ -62,7 +62,9 @@ class CsvSink:
         if self._t0 is None:
             self._t0 = int(result.stamp_ns[0])
         columns: dict[str, NDArray[np.float64]] = {
-            "position": result.position, "velocity": result.velocity, "acceleration": result.acceleration,
+            "position": result.position,
+            "velocity": result.velocity,
+            "acceleration": result.acceleration,
             "effort_command": result.command,
         }
         values = np.hstack([columns[q] if q in columns else getattr(result.terms, q) for q in self.quantities]).tolist()
@@ -108,8 +110,15 @@ class PlotData:
         measured = np.concatenate(self.measured)
         staged = StagedPath(path)
         try:
-            plot_terms(staged.path, t, terms, list(joint_names), q=np.concatenate(self.positions), title=title,
-                       measured=measured if np.isfinite(measured).any() else None)
+            plot_terms(
+                staged.path,
+                t,
+                terms,
+                list(joint_names),
+                q=np.concatenate(self.positions),
+                title=title,
+                measured=measured if np.isfinite(measured).any() else None,
+            )
             staged.commit()
         except BaseException:
             staged.discard()
@@ -150,8 +159,7 @@ class Progress:
         rate = self.done / elapsed
         left = (self.total - self.done) / rate if rate > 0 else math.inf
         eta = "--:--" if not math.isfinite(left) else f"{int(left) // 60:d}:{int(left) % 60:02d}"
-        return (f"[{bar:<{self.WIDTH}}] {fraction:6.1%}  {self.done}/{self.total} messages  {rate:,.0f} msg/s  "
-                f"ETA {eta}")
+        return f"[{bar:<{self.WIDTH}}] {fraction:6.1%}  {self.done}/{self.total} messages  {rate:,.0f} msg/s  ETA {eta}"
 
     def _draw(self, now: float) -> None:
         self.stream.write("\r" + self.line(now) + "\x1b[K")

@@ -76,7 +76,7 @@ class TrajectoryWriter:
         """One serialized trajectory, annotated and serialized again; or why not."""
         try:
             msg = self._types.deserialize_cdr(data, JOINT_TRAJECTORY)
-        except Exception as exc:  # noqa: BLE001 — whatever rosbags raises for bytes that are not a trajectory
+        except Exception as exc:
             why = " ".join(str(exc).split()) or type(exc).__name__
             return Rejection(Reason.UNDECODABLE, f"{len(data)} bytes that are not a {JOINT_TRAJECTORY} in CDR ({why})")
         rows = [(p.positions, p.velocities, p.accelerations, p.effort) for p in msg.points]

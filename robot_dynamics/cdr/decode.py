@@ -74,8 +74,12 @@ def stamps_ns(rows: Rows, order: str = "<") -> NDArray[np.int64]:
 
 def _group(rows: Rows, index: Index, layout: JointStateLayout) -> JointStateGroup:
     return JointStateGroup(
-        layout, index, stamps_ns(rows, layout.order), _doubles(rows, layout.position, layout.order),
-        _doubles(rows, layout.velocity, layout.order), _doubles(rows, layout.effort, layout.order),
+        layout,
+        index,
+        stamps_ns(rows, layout.order),
+        _doubles(rows, layout.position, layout.order),
+        _doubles(rows, layout.velocity, layout.order),
+        _doubles(rows, layout.effort, layout.order),
     )
 
 
@@ -104,7 +108,9 @@ def _matching(rows: Rows, template: Rows, layout: JointStateLayout) -> NDArray[n
     return _rows_match(rows, template, mask, np.flatnonzero(mask))
 
 
-def _decode_one_by_one(datas: Sequence[bytes], index: Index, groups: list[JointStateGroup], errors: dict[int, str]) -> None:
+def _decode_one_by_one(
+    datas: Sequence[bytes], index: Index, groups: list[JointStateGroup], errors: dict[int, str]
+) -> None:
     """The slow path: each message parsed on its own, messages of a layout still decoded together."""
     by_layout: dict[JointStateLayout, list[int]] = {}
     for i in index.tolist():
@@ -113,11 +119,15 @@ def _decode_one_by_one(datas: Sequence[bytes], index: Index, groups: list[JointS
         except CdrError as exc:
             errors[i] = str(exc)
     for layout, members in by_layout.items():
-        rows = np.frombuffer(b"".join(datas[i][: layout.size] for i in members), np.uint8).reshape(len(members), layout.size)
+        rows = np.frombuffer(b"".join(datas[i][: layout.size] for i in members), np.uint8).reshape(
+            len(members), layout.size
+        )
         groups.append(_group(rows, np.array(members, dtype=np.int64), layout))
 
 
-def _decode_same_size(datas: Sequence[bytes], index: Index, size: int, groups: list[JointStateGroup], errors: dict[int, str]) -> None:
+def _decode_same_size(
+    datas: Sequence[bytes], index: Index, size: int, groups: list[JointStateGroup], errors: dict[int, str]
+) -> None:
     """Messages of one byte size: find their layouts (usually one) and decode each layout's rows at once."""
     joined = b"".join(datas) if len(index) == len(datas) else b"".join([datas[i] for i in index.tolist()])
     rows = np.frombuffer(joined, np.uint8).reshape(len(index), size)
@@ -167,7 +177,10 @@ def decode_jointstates(datas: Sequence[bytes]) -> DecodedBatch:
 
 
 class JointStateValues(NamedTuple):
-    """One decoded JointState (a NamedTuple, not a dataclass: it is made per message at 1 kHz, in a third of the time)."""
+    """One decoded JointState.
+
+    A NamedTuple, not a dataclass: it is made per message at 1 kHz, in a third of the time.
+    """
 
     stamp_ns: int
     frame_id: str
@@ -182,7 +195,9 @@ def decode_jointstate(raw: bytes | memoryview) -> JointStateValues:
     layout = parse_layout(raw)
     rows = np.frombuffer(bytes(raw[: layout.size]), np.uint8).reshape(1, layout.size)
     g = _group(rows, np.zeros(1, dtype=np.int64), layout)
-    return JointStateValues(int(g.stamp_ns[0]), layout.frame_id, layout.names, g.position[0], g.velocity[0], g.effort[0])
+    return JointStateValues(
+        int(g.stamp_ns[0]), layout.frame_id, layout.names, g.position[0], g.velocity[0], g.effort[0]
+    )
 
 
 class JointStateReader:
@@ -245,5 +260,3 @@ def decode_float64_multiarray(raw: bytes | memoryview) -> tuple[list[Dimension],
     offset = cur.uint32("layout.data_offset")
     slot = cur.doubles("data")
     return dims, offset, np.frombuffer(bytes(raw[slot.offset : slot.stop]), "<f8").astype(float)
-
-

@@ -98,8 +98,9 @@ class MessageTemplate:
         return Encoded(self.data, tuple(columns), max(n, 0))
 
 
-def jointstate_template(frame_id: str, names: Sequence[str], position: int = 0, velocity: int = 0,
-                        effort: int = 0) -> MessageTemplate:
+def jointstate_template(
+    frame_id: str, names: Sequence[str], position: int = 0, velocity: int = 0, effort: int = 0
+) -> MessageTemplate:
     """A JointState with these names and array lengths."""
     b = _Builder()
     b.buf += bytes(8)  # stamp
@@ -167,8 +168,15 @@ def stamp_column(stamp_ns: NDArray[np.int64]) -> Rows:
     return out.view(np.uint8)
 
 
-def jointstates(stamp_ns: NDArray[np.int64] | Rows, names: Sequence[str], *, position: Array | None = None,
-                velocity: Array | None = None, effort: Array | None = None, frame_id: str = "") -> Encoded:
+def jointstates(
+    stamp_ns: NDArray[np.int64] | Rows,
+    names: Sequence[str],
+    *,
+    position: Array | None = None,
+    velocity: Array | None = None,
+    effort: Array | None = None,
+    frame_id: str = "",
+) -> Encoded:
     """N JointStates with one frame_id and name list (an array given as None is empty in every message)."""
     arrays = {"position": position, "velocity": velocity, "effort": effort}
     counts = {k: 0 if a is None else int(np.shape(a)[1]) for k, a in arrays.items()}

@@ -102,7 +102,9 @@ class Cursor:
         n = self.uint32(f"{what} count")
         # Checked before anything is allocated: a corrupt count must not ask for gigabytes.
         if n * item_size > len(self.raw) - self.pos:
-            raise CdrError(f"truncated: {what} claims {n} elements, the message has {len(self.raw) - self.pos} bytes left")
+            raise CdrError(
+                f"truncated: {what} claims {n} elements, the message has {len(self.raw) - self.pos} bytes left"
+            )
         return n
 
     def doubles(self, what: str) -> Slot:
@@ -160,5 +162,3 @@ def parse_layout(raw: bytes | memoryview) -> JointStateLayout:
         fixed.append((slot.count_at, slot.count_at + 4))
         slots.append(slot)
     return JointStateLayout(len(raw), frame_id, tuple(names), *slots, order, fixed=_merged(fixed))
-
-

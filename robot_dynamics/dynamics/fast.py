@@ -109,14 +109,31 @@ class TreeKernel:
     dof: int
 
     @classmethod
-    def of(cls, paths: list[Chain], coordinates: list[Matrix], dof: int, friction: Matrix | None = None,
-           wrench: Vector | None = None, drives: Matrix | None = None) -> TreeKernel:
+    def of(
+        cls,
+        paths: list[Chain],
+        coordinates: list[Matrix],
+        dof: int,
+        friction: Matrix | None = None,
+        wrench: Vector | None = None,
+        drives: Matrix | None = None,
+    ) -> TreeKernel:
         """The kernel of a tree given as paths and their coordinate maps (see tables.tree_tables)."""
         t = tree_tables(paths, coordinates, dof, friction, wrench, drives)
         R, widest = t.links.shape[0], max(chain.dof for chain in paths)
-        return cls(t.links, t.bounds, t.path_loads, t.coordinates, t.loads, np.zeros((_MAX_CHUNKS, R, WORK_COLUMNS)),
-                   np.zeros((_MAX_CHUNKS, 3, R)), np.zeros((_MAX_CHUNKS, ROWS, R)), np.zeros((widest, widest)),
-                   np.zeros((6, paths[0].dof)), dof)
+        return cls(
+            t.links,
+            t.bounds,
+            t.path_loads,
+            t.coordinates,
+            t.loads,
+            np.zeros((_MAX_CHUNKS, R, WORK_COLUMNS)),
+            np.zeros((_MAX_CHUNKS, 3, R)),
+            np.zeros((_MAX_CHUNKS, ROWS, R)),
+            np.zeros((widest, widest)),
+            np.zeros((6, paths[0].dof)),
+            dof,
+        )
 
     def tables(self) -> tuple[Matrix, NDArray[np.int64], Vector, Matrix, Vector]:
         return self.links, self.bounds, self.path_loads, self.coordinates, self.loads
@@ -191,8 +208,9 @@ def tree_inverse_dynamics(kernel: TreeKernel, q: Vector, qd: Vector, qdd: Vector
     out = np.zeros((ROWS, q.shape[0], k.dof)) if out is None else _check_out(out)
     if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
         with parallel_chunksize(1):
-            kernels.tree_inverse_dynamics_parallel(*k.tables(), k.work, k.states, k.partial, q, qd, qdd, out,
-                                                   _chunks(q.shape[0]))
+            kernels.tree_inverse_dynamics_parallel(
+                *k.tables(), k.work, k.states, k.partial, q, qd, qdd, out, _chunks(q.shape[0])
+            )
     else:
         kernels.tree_inverse_dynamics(*k.tables(), k.work[0], k.states[0], k.partial[0], q, qd, qdd, out)
     return out

@@ -67,6 +67,7 @@ def load_size(n: int) -> int:
     """The length of the loads vector of an n-joint chain."""
     return LOAD_FRICTION + (FRICTION_COLUMNS + DRIVE_COLUMNS) * n
 
+
 _IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # M_0 = T_0 = 1 as a 3x4 block
 
 
@@ -602,8 +603,17 @@ def _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, o
     _gather(coords, qdd, s, states, 2, R, False)
     for p in range(bounds.shape[1] - 1):
         a, b = bounds[0, p], bounds[0, p + 1]
-        _sample_into(links[a:b], path_loads[bounds[1, p] : bounds[1, p + 1]], states[0, a:b], states[1, a:b],
-                     states[2, a:b], 0, partial[:, a:b], work[a:b], False)
+        _sample_into(
+            links[a:b],
+            path_loads[bounds[1, p] : bounds[1, p + 1]],
+            states[0, a:b],
+            states[1, a:b],
+            states[2, a:b],
+            0,
+            partial[:, a:b],
+            work[a:b],
+            False,
+        )
     for k in range(n):
         for row in range(ROWS):
             _put(out, row, s, k, 0.0)
@@ -616,8 +626,13 @@ def _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, o
         qd_k = _at(qd, s, k)
         friction = _friction(loads, k, qd_k)
         _put(out, ROW_FRICTION, s, k, friction)
-        total = (_value(out, ROW_INERTIA, s, k) + _value(out, ROW_CORIOLIS, s, k) + _value(out, ROW_GRAVITY, s, k)
-                 + friction + _value(out, ROW_EXTERNAL, s, k))
+        total = (
+            _value(out, ROW_INERTIA, s, k)
+            + _value(out, ROW_CORIOLIS, s, k)
+            + _value(out, ROW_GRAVITY, s, k)
+            + friction
+            + _value(out, ROW_EXTERNAL, s, k)
+        )
         if driven:
             drive = _drive(loads, n, k, qd_k, _at(qdd, s, k))
             _put(out, ROW_DRIVE, s, k, drive)
@@ -641,15 +656,30 @@ def tree_inverse_dynamics(links, bounds, path_loads, coords, loads, work, states
 
 
 @njit(cache=True, parallel=True)
-def tree_inverse_dynamics_parallel(links, bounds, path_loads, coords, loads, chunk_work, chunk_states, chunk_partial,
-                                   q, qd, qdd, out, chunks):
+def tree_inverse_dynamics_parallel(
+    links, bounds, path_loads, coords, loads, chunk_work, chunk_states, chunk_partial, q, qd, qdd, out, chunks
+):
     """out (7, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
     _check_states(_tree_dof(loads), q, qd, qdd, out)
     N = q.shape[0]
     for c in prange(chunks):
         start, stop = c * N // chunks, (c + 1) * N // chunks
-        _tree_samples_into(links, bounds, path_loads, coords, loads, q, qd, qdd, out, chunk_work[c],
-                           chunk_states[c], chunk_partial[c], start, stop)
+        _tree_samples_into(
+            links,
+            bounds,
+            path_loads,
+            coords,
+            loads,
+            q,
+            qd,
+            qdd,
+            out,
+            chunk_work[c],
+            chunk_states[c],
+            chunk_partial[c],
+            start,
+            stop,
+        )
 
 
 @njit(cache=True)

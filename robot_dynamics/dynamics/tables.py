@@ -93,8 +93,9 @@ def tree_tables(
     tables = []
     for p, chain in enumerate(paths):
         if coordinates[p].shape != (chain.dof, 3):
-            raise ModelError(f"kernel tables: path {p} has {chain.dof} joints but a coordinate map "
-                             f"{coordinates[p].shape}")
+            raise ModelError(
+                f"kernel tables: path {p} has {chain.dof} joints but a coordinate map {coordinates[p].shape}"
+            )
         tables.append(chain_tables(chain, wrench=wrench if p == 0 else None))
     rows = np.cumsum([0] + [t.links.shape[0] for t in tables])
     entries = np.cumsum([0] + [t.loads.shape[0] for t in tables])
@@ -102,13 +103,18 @@ def tree_tables(
     if np.any(coords[:, 0] < 0) or np.any(coords[:, 0] >= dof) or np.any(coords[:, 0] != np.round(coords[:, 0])):
         raise ModelError(f"kernel tables: the coordinate map names joints outside 0 … {dof - 1}")
     joint_loads = _loads(dof, np.zeros(3), np.eye(4)[:3], friction, None, drives)
-    return TreeTables(np.concatenate([t.links for t in tables]), np.array([rows, entries], dtype=np.int64),
-                      np.concatenate([t.loads for t in tables]), np.ascontiguousarray(coords, dtype=np.float64),
-                      joint_loads)
+    return TreeTables(
+        np.concatenate([t.links for t in tables]),
+        np.array([rows, entries], dtype=np.int64),
+        np.concatenate([t.loads for t in tables]),
+        np.ascontiguousarray(coords, dtype=np.float64),
+        joint_loads,
+    )
 
 
-def _loads(n: int, gravity: Vector, tip: Matrix, friction: Matrix | None, wrench: Vector | None,
-           drives: Matrix | None) -> Vector:
+def _loads(
+    n: int, gravity: Vector, tip: Matrix, friction: Matrix | None, wrench: Vector | None, drives: Matrix | None
+) -> Vector:
     """The loads vector (see kernels.py): gravity, the tip block, the wrench, friction and drives, checked."""
     friction = np.zeros((n, FRICTION_COLUMNS)) if friction is None else np.asarray(friction, dtype=np.float64)
     wrench = np.zeros(7) if wrench is None else np.asarray(wrench, dtype=np.float64)

@@ -73,8 +73,15 @@ class Differentiator:
         """q̈ for each row (N, n), and the rows rejected (row → Rejection) for a stamp that is not after the last."""
         previous = int(self._stamp[0])
         stamps = np.ascontiguousarray(stamps_ns, dtype=np.int64)
-        qdd, backwards = _differentiate(stamps, np.ascontiguousarray(qd, dtype=np.float64), self.time_constant,
-                                        self._stamp, self._qd, self._qdd, self._started)
+        qdd, backwards = _differentiate(
+            stamps,
+            np.ascontiguousarray(qd, dtype=np.float64),
+            self.time_constant,
+            self._stamp,
+            self._qd,
+            self._qdd,
+            self._started,
+        )
         rejected = {}
         for row in np.flatnonzero(backwards).tolist():
             before = int(stamps[row - 1]) if row > 0 else previous
@@ -85,8 +92,9 @@ class Differentiator:
         """`update` for one input: its q̈ (n,), or the Rejection."""
         self._one_stamp[0] = stamp_ns
         previous = int(self._stamp[0])
-        qdd, backwards = _differentiate(self._one_stamp, qd.reshape(1, -1), self.time_constant, self._stamp,
-                                        self._qd, self._qdd, self._started)
+        qdd, backwards = _differentiate(
+            self._one_stamp, qd.reshape(1, -1), self.time_constant, self._stamp, self._qd, self._qdd, self._started
+        )
         return backwards_rejection(stamp_ns - previous) if backwards[0] else qdd[0]
 
 

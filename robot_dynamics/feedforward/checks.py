@@ -132,9 +132,17 @@ class JointMatcher:
         fields = ("position", "velocity", "effort") if reads_effort else ("position", "velocity")
         for field_name, length in zip(fields, lengths):
             if length != n:
-                hint = (" (acceleration_source 'message' reads q̈ from effort; use 'differentiate' or 'zero' for"
-                        " measured states)") if field_name == "effort" else ""
-                return Layout(None, Rejection(Reason.WRONG_LENGTH, f"{field_name} has {length} values for {n} names{hint}"))
+                hint = (
+                    (
+                        " (acceleration_source 'message' reads q̈ from effort; use 'differentiate' or 'zero' for"
+                        " measured states)"
+                    )
+                    if field_name == "effort"
+                    else ""
+                )
+                return Layout(
+                    None, Rejection(Reason.WRONG_LENGTH, f"{field_name} has {length} values for {n} names{hint}")
+                )
         where: dict[str, int] = {}
         duplicates = set()
         for i, name in enumerate(names):
@@ -175,8 +183,13 @@ def output_order(model_joints: Sequence[str], joints: Sequence[str]) -> Index:
 
 
 # ---------------------------------------------------------------------------------------------- numbers
-def non_finite(model_joints: Sequence[str], q: Vector, qd: Vector, qdd: Vector | None,
-               labels: tuple[str, str, str] = ("position", "velocity", "effort (q̈)")) -> Rejection | None:
+def non_finite(
+    model_joints: Sequence[str],
+    q: Vector,
+    qd: Vector,
+    qdd: Vector | None,
+    labels: tuple[str, str, str] = ("position", "velocity", "effort (q̈)"),
+) -> Rejection | None:
     """A Rejection naming the joints whose q, q̇ or q̈ (the model's joints only) is NaN or Inf; None if all finite.
     `labels` name the three fields as the input calls them."""
     # One sum is finite only if every value is (NaN and Inf propagate): the common case costs one check, not three.
@@ -239,8 +252,11 @@ def late(lateness: float, max_delay: float) -> Rejection | None:
     """An input that reached the node more than max_delay seconds later than the quickest (0 = no limit)."""
     if max_delay <= 0.0 or lateness <= max_delay:
         return None
-    return Rejection(Reason.LATE, f"reached the node {lateness * 1e3:.1f} ms later than the quickest inputs, more "
-                     f"than max_input_delay = {max_delay * 1e3:g} ms (a backlog after an overload)")
+    return Rejection(
+        Reason.LATE,
+        f"reached the node {lateness * 1e3:.1f} ms later than the quickest inputs, more "
+        f"than max_input_delay = {max_delay * 1e3:g} ms (a backlog after an overload)",
+    )
 
 
 NON_FINITE_RESULT = Rejection(Reason.NON_FINITE_RESULT, "the model's τ is not finite for this state (overflow?)")

@@ -58,24 +58,54 @@ class Output:
 ALL_TERMS_ROWS = (*TERMS, "total", "command")  # the rows of ~/terms, in this order
 
 OUTPUTS = (
-    Output("effort_commands", "effort_commands", FLOAT64_MULTI_ARRAY, When.ALWAYS,
-           "τ in `joints` order (clamped when clamping is on), for a forward-command effort controller"),
-    Output("torques", "~/torques", JOINT_STATE, When.ALWAYS,
-           "names, the input's positions and velocities, effort = τ as commanded"),
+    Output(
+        "effort_commands",
+        "effort_commands",
+        FLOAT64_MULTI_ARRAY,
+        When.ALWAYS,
+        "τ in `joints` order (clamped when clamping is on), for a forward-command effort controller",
+    ),
+    Output(
+        "torques",
+        "~/torques",
+        JOINT_STATE,
+        When.ALWAYS,
+        "names, the input's positions and velocities, effort = τ as commanded",
+    ),
     Output("inertia", "~/inertia", JOINT_STATE, When.ALWAYS, "effort = D(q) q̈ (unclamped)"),
     Output("coriolis", "~/coriolis", JOINT_STATE, When.ALWAYS, "effort = h(q, q̇) (unclamped)"),
     Output("gravity", "~/gravity", JOINT_STATE, When.ALWAYS, "effort = C(q) (unclamped)"),
     Output("friction", "~/friction", JOINT_STATE, When.FRICTION, "effort = τ_f(q̇) (unclamped)"),
     Output("external", "~/external", JOINT_STATE, When.WRENCH, "effort = +Jᵀw (unclamped)"),
-    Output("drive", "~/drive", JOINT_STATE, When.DRIVE,
-           "effort = τ_drive(q̇, q̈): armature and motor friction, reflected through the gear (unclamped)"),
-    Output("mass_matrix", "~/mass_matrix", FLOAT64_MULTI_ARRAY, When.MASS_MATRIX,
-           "D(q) + diag(armature) (the drives' reflected inertia, if any), row-major, `layout.dim` = rows "
-           "(stride n²), cols (stride n)"),
-    Output("terms", "~/terms", JOINT_STATE, When.LIVE,
-           "every term, the total and τ as commanded in one message: name '<term>/<joint>', effort = the value"),
-    Output("joint_trajectory", "~/joint_trajectory", JOINT_TRAJECTORY, When.TRAJECTORY,
-           "the joint_trajectory input with every point's effort = τ as commanded (command_terms, clamped)"),
+    Output(
+        "drive",
+        "~/drive",
+        JOINT_STATE,
+        When.DRIVE,
+        "effort = τ_drive(q̇, q̈): armature and motor friction, reflected through the gear (unclamped)",
+    ),
+    Output(
+        "mass_matrix",
+        "~/mass_matrix",
+        FLOAT64_MULTI_ARRAY,
+        When.MASS_MATRIX,
+        "D(q) + diag(armature) (the drives' reflected inertia, if any), row-major, `layout.dim` = rows "
+        "(stride n²), cols (stride n)",
+    ),
+    Output(
+        "terms",
+        "~/terms",
+        JOINT_STATE,
+        When.LIVE,
+        "every term, the total and τ as commanded in one message: name '<term>/<joint>', effort = the value",
+    ),
+    Output(
+        "joint_trajectory",
+        "~/joint_trajectory",
+        JOINT_TRAJECTORY,
+        When.TRAJECTORY,
+        "the joint_trajectory input with every point's effort = τ as commanded (command_terms, clamped)",
+    ),
 )
 BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
@@ -83,11 +113,18 @@ JOINT_TRAJECTORY_OUTPUT = BY_QUANTITY["joint_trajectory"]
 PER_INPUT = tuple(o for o in OUTPUTS if o.when is not When.TRAJECTORY)  # one message per JointState input
 
 
-def published(*, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True,
-              drive: bool = False) -> tuple[Output, ...]:
+def published(
+    *, friction: bool, wrench: bool, mass_matrix: bool, live: bool = True, drive: bool = False
+) -> tuple[Output, ...]:
     """The outputs in publishing order (effort_commands first) for this configuration; `live`: the node's."""
-    on = {When.ALWAYS: True, When.FRICTION: friction, When.WRENCH: wrench, When.MASS_MATRIX: mass_matrix,
-          When.LIVE: live, When.DRIVE: drive}
+    on = {
+        When.ALWAYS: True,
+        When.FRICTION: friction,
+        When.WRENCH: wrench,
+        When.MASS_MATRIX: mass_matrix,
+        When.LIVE: live,
+        When.DRIVE: drive,
+    }
     return tuple(o for o in PER_INPUT if on[o.when])
 
 

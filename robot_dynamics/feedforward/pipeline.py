@@ -107,9 +107,16 @@ class BatchEvaluation:
     def rows(self, rows: slice) -> BatchEvaluation:
         terms = self.terms.rows(rows)
         return replace(
-            self, index=self.index[rows], layout=self.layout[rows], stamp_ns=self.stamp_ns[rows],
-            position=self.position[rows], velocity=self.velocity[rows], acceleration=self.acceleration[rows],
-            command=self.command[rows], terms=terms, clamped=self.clamped[rows],
+            self,
+            index=self.index[rows],
+            layout=self.layout[rows],
+            stamp_ns=self.stamp_ns[rows],
+            position=self.position[rows],
+            velocity=self.velocity[rows],
+            acceleration=self.acceleration[rows],
+            command=self.command[rows],
+            terms=terms,
+            clamped=self.clamped[rows],
             mass_matrix=None if self.mass_matrix is None else self.mass_matrix[rows],
         )
 
@@ -167,8 +174,13 @@ class FeedforwardPipeline:
 
     def outputs(self, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
         """The outputs this model publishes, effort_commands first; `live`: the node's (else a bag's)."""
-        return published(friction=self._model.friction.active, wrench=self._model.wrench.active,
-                         mass_matrix=mass_matrix, live=live, drive=self._model.drives.active)
+        return published(
+            friction=self._model.friction.active,
+            wrench=self._model.wrench.active,
+            mass_matrix=mass_matrix,
+            live=live,
+            drive=self._model.drives.active,
+        )
 
     @property
     def _reads_effort(self) -> bool:
@@ -201,7 +213,8 @@ class FeedforwardPipeline:
         if now_ns is not None:
             s = self._settings
             old = too_old(values.stamp_ns, now_ns, s.max_input_age) or late(
-                self._lateness.of(values.stamp_ns, now_ns), s.max_input_delay)
+                self._lateness.of(values.stamp_ns, now_ns), s.max_input_delay
+            )
             if old is not None:
                 return old
         source = self._settings.acceleration_source
@@ -229,8 +242,14 @@ class FeedforwardPipeline:
         return D[np.ix_(self.out, self.out)] if self._reorder else D
 
     # ------------------------------------------------------------------ states given as arrays
-    def evaluate_states(self, q: Vector, qd: Vector, qdd: Vector, tally: Tally,
-                        labels: tuple[str, str, str] = ("position", "velocity", "acceleration")) -> BatchEvaluation:
+    def evaluate_states(
+        self,
+        q: Vector,
+        qd: Vector,
+        qdd: Vector,
+        tally: Tally,
+        labels: tuple[str, str, str] = ("position", "velocity", "acceleration"),
+    ) -> BatchEvaluation:
         """N states with q̈ given — a trajectory's points —, arrays (N, n) in the model's joint order: the batch
         path's checks on the numbers, model call, command terms and clamp; never the differentiator. `labels`
         name the three fields in a rejection's detail."""
@@ -243,8 +262,9 @@ class FeedforwardPipeline:
                 tally.add(rejection)
         accepted = np.flatnonzero(finite).astype(np.int64)
         rows = len(q)
-        return self._compute(accepted, np.zeros(rows, dtype=np.int64), [""], np.zeros(rows, dtype=np.int64), q, qd,
-                             qdd, tally, False)
+        return self._compute(
+            accepted, np.zeros(rows, dtype=np.int64), [""], np.zeros(rows, dtype=np.int64), q, qd, qdd, tally, False
+        )
 
     def gravity_command(self, q_model: Vector) -> Vector:
         """C(q) at a configuration (model order) as a command: in the output order and clamped — what holds the
@@ -290,8 +310,9 @@ class FeedforwardPipeline:
             qdd = group.effort if self._reads_effort else np.zeros((n_inputs, n))
             accepted = self._differentiated(np.arange(n_inputs), group.stamp_ns, group.velocity, qdd, tally)
             layout = np.zeros(n_inputs, dtype=np.int64)
-            return self._compute(accepted, layout, frame_ids, group.stamp_ns, group.position, group.velocity, qdd,
-                                 tally, mass_matrix)
+            return self._compute(
+                accepted, layout, frame_ids, group.stamp_ns, group.position, group.velocity, qdd, tally, mass_matrix
+            )
         q, qd, qdd = np.zeros((n_inputs, n)), np.zeros((n_inputs, n)), np.zeros((n_inputs, n))
         stamp = np.zeros(n_inputs, dtype=np.int64)
         layout = np.full(n_inputs, -1, dtype=np.int64)
@@ -333,18 +354,23 @@ class FeedforwardPipeline:
             tally.add(verdict.rejection, rows)
             return np.zeros(0, dtype=np.int64)
         idx = self._index(group)
-        arrays = [group.position[:, idx], group.velocity[:, idx]] + ([group.effort[:, idx]] if self._reads_effort else [])
+        arrays = [group.position[:, idx], group.velocity[:, idx]] + (
+            [group.effort[:, idx]] if self._reads_effort else []
+        )
         finite = finite_rows(*arrays)
         for row in np.flatnonzero(~finite).tolist():
-            rejection = non_finite(self.matcher.model_joints, *[a[row] for a in arrays[:2]],
-                                   arrays[2][row] if self._reads_effort else None)
+            rejection = non_finite(
+                self.matcher.model_joints, *[a[row] for a in arrays[:2]], arrays[2][row] if self._reads_effort else None
+            )
             if rejection is None:  # the screen and the single path disagree: trust the single path
                 finite[row] = True
             else:
                 tally.add(rejection)
         return np.flatnonzero(finite).astype(np.int64)
 
-    def _differentiated(self, accepted: Index, stamp: NDArray[np.int64], qd: Vector, qdd: Vector, tally: Tally) -> Index:
+    def _differentiated(
+        self, accepted: Index, stamp: NDArray[np.int64], qd: Vector, qdd: Vector, tally: Tally
+    ) -> Index:
         """Fill q̈ of the accepted rows by differentiation (when that is the source); reject backwards stamps."""
         if self._settings.acceleration_source != AccelerationSource.DIFFERENTIATE or not len(accepted):
             return accepted
@@ -356,8 +382,18 @@ class FeedforwardPipeline:
             tally.add(rejection)
         return accepted[keep]
 
-    def _compute(self, accepted: Index, layout: Index, frame_ids: list[str], stamp: NDArray[np.int64], q: Vector,
-                 qd: Vector, qdd: Vector, tally: Tally, mass_matrix: bool) -> BatchEvaluation:
+    def _compute(
+        self,
+        accepted: Index,
+        layout: Index,
+        frame_ids: list[str],
+        stamp: NDArray[np.int64],
+        q: Vector,
+        qd: Vector,
+        qdd: Vector,
+        tally: Tally,
+        mass_matrix: bool,
+    ) -> BatchEvaluation:
         if len(accepted) != len(q):  # some rejected: the accepted rows, copied
             q, qd, qdd = q[accepted], qd[accepted], qdd[accepted]
         if len(q):
@@ -379,6 +415,6 @@ class FeedforwardPipeline:
             terms, q, qd, qdd = self._reordered(terms), q[:, o], qd[:, o], qdd[:, o]
             D = None if D is None else D[:, o][:, :, o]
         command, clamped = self._clamp(self._commanded(terms))
-        return BatchEvaluation(accepted, layout[accepted], frame_ids, stamp[accepted], q, qd, qdd, command, terms,
-                               clamped, D)
-
+        return BatchEvaluation(
+            accepted, layout[accepted], frame_ids, stamp[accepted], q, qd, qdd, command, terms, clamped, D
+        )

@@ -54,8 +54,9 @@ class WatchdogState:
         return self.timed_out_since_ns is not None
 
 
-def check(state: WatchdogState, timeout_s: float, now_ns: int, processed: int,
-          input_ns: int | None = None) -> tuple[WatchdogState, Transition]:
+def check(
+    state: WatchdogState, timeout_s: float, now_ns: int, processed: int, input_ns: int | None = None
+) -> tuple[WatchdogState, Transition]:
     """The state after a check at `now_ns`, given the count of valid inputs so far.
 
     `input_ns`: when the last valid input came, on the same clock as `now_ns`, if the caller knows it; otherwise

@@ -69,8 +69,11 @@ def points(joint_names: Sequence[str], rows: Sequence[Sequence[Sequence[float]]]
 
 
 def missing_field(point: int, label: str, given: int, m: int) -> Rejection:
-    need = " (q̈ comes from the points' accelerations: they are required, never taken as zero)" \
-        if label == "accelerations" else ""
+    need = (
+        " (q̈ comes from the points' accelerations: they are required, never taken as zero)"
+        if label == "accelerations"
+        else ""
+    )
     return Rejection(Reason.WRONG_LENGTH, f"point {point} has {given} {label} for {m} joint names{need}")
 
 

@@ -113,7 +113,9 @@ class NodeStatistics:
         self.callback.add(callback_ns)
 
     # -------------------------------------------------------------- once per period
-    def status(self, now_ns: int, *, model_line: str, settings_line: str, waiting_for: str = "") -> tuple[int, str, list[tuple[str, str]]]:
+    def status(
+        self, now_ns: int, *, model_line: str, settings_line: str, waiting_for: str = ""
+    ) -> tuple[int, str, list[tuple[str, str]]]:
         """(level, message, key/value pairs) for the period that ends now; starts the next period."""
         c = self.counts
         start = self._period_start_ns
@@ -122,7 +124,11 @@ class NodeStatistics:
         rejected = c.rejected_total - self._rejected_at_start
         clamped = c.clamped_messages - self._clamped_at_start
         self._period_start_ns = now_ns
-        self._received_at_start, self._rejected_at_start, self._clamped_at_start = c.received, c.rejected_total, c.clamped_messages
+        self._received_at_start, self._rejected_at_start, self._clamped_at_start = (
+            c.received,
+            c.rejected_total,
+            c.clamped_messages,
+        )
         rate = received / elapsed if elapsed > 0 else 0.0
         compute = percentiles_us(self.compute.take())
         callback = percentiles_us(self.callback.take())
@@ -163,7 +169,9 @@ class NodeStatistics:
         return level, message, pairs
 
 
-def diagnostic_array(stamp: object, name: str, hardware_id: str, level: int, message: str, pairs: list[tuple[str, str]]) -> object:
+def diagnostic_array(
+    stamp: object, name: str, hardware_id: str, level: int, message: str, pairs: list[tuple[str, str]]
+) -> object:
     """diagnostic_msgs/DiagnosticArray with one status."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 

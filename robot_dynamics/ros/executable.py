@@ -13,10 +13,14 @@ EXECUTABLE = "inverse_dynamics_node"
 def topics_help() -> str:
     from robot_dynamics.feedforward.outputs import INPUT_TOPIC, JOINT_TRAJECTORY, OUTPUTS, TRAJECTORY_INPUT_TOPIC
 
-    trajectory = (f"  {TRAJECTORY_INPUT_TOPIC} (input)  [{JOINT_TRAJECTORY}]: points with positions, velocities "
-                  "and accelerations for every model joint")
-    lines = [f"  {INPUT_TOPIC} (input)  [sensor_msgs/msg/JointState]: q, q̇ (and q̈ in effort: acceleration_source)",
-             trajectory]
+    trajectory = (
+        f"  {TRAJECTORY_INPUT_TOPIC} (input)  [{JOINT_TRAJECTORY}]: points with positions, velocities "
+        "and accelerations for every model joint"
+    )
+    lines = [
+        f"  {INPUT_TOPIC} (input)  [sensor_msgs/msg/JointState]: q, q̇ (and q̈ in effort: acceleration_source)",
+        trajectory,
+    ]
     lines += [f"  {o.topic}  [{o.msgtype}, {o.when.value}]: {o.content}" for o in OUTPUTS]
     return "\n".join(lines)
 

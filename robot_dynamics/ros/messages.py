@@ -30,11 +30,17 @@ def deserialized_values(raw: bytes) -> JointStateValues:
 
     try:
         msg = deserialize_message(raw, JointState)
-    except Exception as exc:  # noqa: BLE001 — whatever rclpy raises for bytes that are not a JointState
+    except Exception as exc:
         raise CdrError(rcl_message(str(exc)) or type(exc).__name__) from None
     stamp = msg.header.stamp
-    return JointStateValues(int(stamp.sec) * NS + int(stamp.nanosec), str(msg.header.frame_id), tuple(msg.name),
-                            _floats(msg.position), _floats(msg.velocity), _floats(msg.effort))
+    return JointStateValues(
+        int(stamp.sec) * NS + int(stamp.nanosec),
+        str(msg.header.frame_id),
+        tuple(msg.name),
+        _floats(msg.position),
+        _floats(msg.velocity),
+        _floats(msg.effort),
+    )
 
 
 def _floats(values: Any) -> Vector:
@@ -54,8 +60,14 @@ def float_array(values: Vector) -> array.array:
     return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
-def joint_state_from_arrays(names: Sequence[str], position: Sequence[float] | Vector, velocity: Sequence[float] | Vector,
-                            effort: Sequence[float] | Vector = (), stamp_ns: int = 0, frame_id: str = "") -> JointState:
+def joint_state_from_arrays(
+    names: Sequence[str],
+    position: Sequence[float] | Vector,
+    velocity: Sequence[float] | Vector,
+    effort: Sequence[float] | Vector = (),
+    stamp_ns: int = 0,
+    frame_id: str = "",
+) -> JointState:
     """A sensor_msgs/JointState, e.g. a desired state with effort = q̈ (acceleration_source 'message')."""
     from builtin_interfaces.msg import Time
 

@@ -24,10 +24,10 @@ def resolve_model_file(uri: str) -> Path:
     setup.py installs as share/robot_dynamics/config in a ROS install: the same files.
     """
     if uri.startswith("file://"):
-        return Path(uri[len("file://"):]).expanduser()
+        return Path(uri[len("file://") :]).expanduser()
     if not uri.startswith("package://"):
         return Path(uri).expanduser()
-    package, _, relative = uri[len("package://"):].partition("/")
+    package, _, relative = uri[len("package://") :].partition("/")
     if not package or not relative:
         raise ConfigError(f"model_file '{short_name(uri)}': expected package://<package>/<path>")
     try:
@@ -58,8 +58,9 @@ def load_configured_model(config: Config, robot_description: str | None = None) 
             if text:
                 if not text.lstrip().startswith("<"):
                     raise ConfigError(f"{where}: not URDF XML (starts with {text.lstrip()[:20]!r})")
-                model = load_model(text, base_link=config.base_link or None, tip_link=config.tip_link or None,
-                                   strict_inertia=strict)
+                model = load_model(
+                    text, base_link=config.base_link or None, tip_link=config.tip_link or None, strict_inertia=strict
+                )
             else:
                 path = resolve_model_file(config.model_file)
                 is_urdf = path.suffix.lower() not in (".yaml", ".yml")

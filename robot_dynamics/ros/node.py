@@ -1,7 +1,8 @@
 """The `inverse_dynamics` node: JointState in, effort commands and each term of τ out, diagnostics at 1 Hz.
 
     inverse_dynamics_node --ros-args --params-file config/two_link_arm_node.yaml
-    ros2 run robot_dynamics inverse_dynamics_node --ros-args --params-file ... -r effort_commands:=/effort_controller/commands
+    ros2 run robot_dynamics inverse_dynamics_node --ros-args --params-file ... \
+        -r effort_commands:=/effort_controller/commands
 
 The per-input work is `feedforward.FeedforwardPipeline`, the outputs are `feedforward.outputs.OUTPUTS`, the
 parameters `ros.parameters.DECLARATIONS`; this module only wires them to topics, diagnostics and signals.
@@ -70,8 +71,12 @@ MATCH_CHECK_PERIOD_NS = 100_000_000  # a new subscriber of ~/torques, the terms,
 
 def default_qos() -> QoSProfile:
     """The input's and every output's QoS unless qos_overrides say otherwise: reliable, keep-last 10, volatile."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEFAULT_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=DEFAULT_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 class InverseDynamicsNode(Node):
@@ -103,10 +108,12 @@ class InverseDynamicsNode(Node):
         self.stats.status(time.monotonic_ns(), model_line="", settings_line="")  # start the first period now
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.config.model_from_topic:
-            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self._description_subscription = self.create_subscription(String, ROBOT_DESCRIPTION_TOPIC,
-                                                                      self._on_robot_description, latched)
+            latched = QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+            )
+            self._description_subscription = self.create_subscription(
+                String, ROBOT_DESCRIPTION_TOPIC, self._on_robot_description, latched
+            )
             topic = self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)
             self.get_logger().info(f"no robot_description or model_file parameter: waiting for the model on {topic}")
         else:
@@ -130,8 +137,9 @@ class InverseDynamicsNode(Node):
         self._ensure_publishers()
         # raw: the callback gets the CDR bytes and the pipeline decodes them instead of rclpy building a
         # JointState object that the pipeline would take apart again.
-        self._joint_states = self._qos_overridable(self.create_subscription, JointState, INPUT_TOPIC,
-                                                   self._on_joint_state, raw=True)
+        self._joint_states = self._qos_overridable(
+            self.create_subscription, JointState, INPUT_TOPIC, self._on_joint_state, raw=True
+        )
         self._trajectories = TrajectoryAnnotator(self, self._throttle)
         self._timeout.configure(config)
         if config.gravity is None:
@@ -146,9 +154,15 @@ class InverseDynamicsNode(Node):
     def _qos_overridable(self, create: Any, msg_type: Any, topic: str, *args: Any, **kwargs: Any) -> Any:
         """A publisher or subscription with the default QoS, overridable by qos_overrides./<topic>.* parameters."""
         try:
-            return create(msg_type, topic, *args, default_qos(),
-                          qos_overriding_options=QoSOverridingOptions.with_default_policies(), **kwargs)
-        except Exception as exc:  # noqa: BLE001 — rclpy raises several kinds for a bad override: one line each
+            return create(
+                msg_type,
+                topic,
+                *args,
+                default_qos(),
+                qos_overriding_options=QoSOverridingOptions.with_default_policies(),
+                **kwargs,
+            )
+        except Exception as exc:
             raise ConfigError(f"qos_overrides for {self.resolve_topic_name(topic)}: {rcl_message(str(exc))}") from None
 
     def _ensure_publishers(self) -> None:
@@ -159,7 +173,8 @@ class InverseDynamicsNode(Node):
         for output in outputs:
             if output.quantity not in self._output_publishers:
                 self._output_publishers[output.quantity] = self._qos_overridable(
-                    self.create_publisher, MESSAGE_CLASSES[output.msgtype], output.topic)
+                    self.create_publisher, MESSAGE_CLASSES[output.msgtype], output.topic
+                )
         self._effort_commands = self._output_publishers[EFFORT_COMMANDS.quantity]
         self._rest = tuple((o, self._output_publishers[o.quantity]) for o in outputs if o is not EFFORT_COMMANDS)
         self._refresh_matched()
@@ -175,8 +190,9 @@ class InverseDynamicsNode(Node):
             except ModelError as exc:
                 self.fatal_error = str(exc)  # a bad model at start-up: main prints it and exits non-zero
         elif msg.data != self._description:
-            self.get_logger().warn("robot_description changed on the topic; the node keeps its model: restart it "
-                                   "to use the new one")
+            self.get_logger().warn(
+                "robot_description changed on the topic; the node keeps its model: restart it to use the new one"
+            )
 
     # ------------------------------------------------------------------ the 1 kHz path
     def _on_joint_state(self, raw: bytes) -> None:
@@ -204,7 +220,7 @@ class InverseDynamicsNode(Node):
                 self.get_logger().info("first joint_states message processed: effort_commands flowing")
             if result.clamped.any():
                 self._warn_clamped(result, pipeline)
-        except Exception as exc:  # noqa: BLE001 — one bad message must never take the node down
+        except Exception as exc:
             self._reject(Rejection(Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
 
     def _publish_the_rest(self, result: Evaluation, pipeline: FeedforwardPipeline) -> None:
@@ -271,7 +287,9 @@ class InverseDynamicsNode(Node):
         pipeline = self._pipeline
         model_line = pipeline.model.describe() if pipeline is not None else "(none yet)"
         c = self.config
-        cutoff = f" (cut-off {c.differentiation.cutoff_frequency:g} Hz)" if c.acceleration_source == "differentiate" else ""
+        cutoff = (
+            f" (cut-off {c.differentiation.cutoff_frequency:g} Hz)" if c.acceleration_source == "differentiate" else ""
+        )
         settings_line = (
             f"acceleration_source {c.acceleration_source}{cutoff}"
             f", clamp_to_effort_limits {str(c.clamp_to_effort_limits).lower()}, max_input_age {c.max_input_age:g} s"
@@ -280,15 +298,15 @@ class InverseDynamicsNode(Node):
             f", command_terms {'+'.join(c.settings().command_terms)}"
         )
         waiting = "" if pipeline is not None else f"the model on {self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)}"
-        level, message, pairs = self.stats.status(now_ns, model_line=model_line, settings_line=settings_line,
-                                                  waiting_for=waiting)
+        level, message, pairs = self.stats.status(
+            now_ns, model_line=model_line, settings_line=settings_line, waiting_for=waiting
+        )
         level, message, pairs = self._timeout.report(level, message, pairs)
         if self._trajectories is not None:
             pairs += self._trajectories.pairs()
         hardware_id = pipeline.model.source if pipeline is not None else ""
         name = f"{self.get_fully_qualified_name()}: inverse dynamics"
         return diagnostic_array(self.get_clock().now().to_msg(), name, hardware_id, level, message, pairs)
-
 
     # ------------------------------------------------------------------ for the timeout and the trajectories
     @property
@@ -298,8 +316,9 @@ class InverseDynamicsNode(Node):
     def publish_command(self, command: np.ndarray) -> None:
         """`command` on effort_commands (the timeout policies), encoded as the last input's command was."""
         assert self.last_evaluation is not None
-        self._effort_commands.publish(self._encoder.one(EFFORT_COMMANDS, replace(self.last_evaluation,
-                                                                                 command=command)))
+        self._effort_commands.publish(
+            self._encoder.one(EFFORT_COMMANDS, replace(self.last_evaluation, command=command))
+        )
 
     def wait_for_command_acks(self, timeout: float) -> None:
         from rclpy.duration import Duration
@@ -345,7 +364,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parse_arguments(argv)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 — e.g. a params file that does not parse: one line, not a traceback
+    except Exception as exc:
         print(f"{EXECUTABLE}: error: {rcl_message(str(exc))}", file=sys.stderr)
         return EXIT_CONFIG_ERROR
     node: InverseDynamicsNode | None = None
@@ -367,7 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if node is not None and node.context.ok() and node.fatal_error is None:
             try:
                 node.at_shutdown()
-            except Exception as exc:  # noqa: BLE001 — stopping must go on whatever this does
+            except Exception as exc:
                 print(f"{EXECUTABLE}: warning: at shutdown: {exc}", file=sys.stderr)
         shut_down(node, executor)
 

@@ -25,8 +25,14 @@ ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares t
 QOS_PREFIX = "qos_overrides."
 WRENCH_FRAMES = ("tip", "base")
 EXECUTORS = ("events", "single_threaded")
-_TYPE_WORDS = {"string": "a string", "bool": "a bool", "integer": "an integer", "double": "a double (e.g. 1.0)",
-               "double_array": "a list of numbers", "string_array": "a list of strings"}
+_TYPE_WORDS = {
+    "string": "a string",
+    "bool": "a bool",
+    "integer": "an integer",
+    "double": "a double (e.g. 1.0)",
+    "double_array": "a list of numbers",
+    "string_array": "a list of strings",
+}
 
 
 class ConfigError(ModelError):
@@ -81,8 +87,9 @@ class Declaration:
         if self.choices and value not in self.choices:
             raise ConfigError(f"parameter {self.name} must be one of {', '.join(self.choices)}; got {value!r}")
         if self.range is not None and not self.range[0] <= value <= self.range[1]:
-            raise ConfigError(f"parameter {self.name} must be within {self.range[0]:g} … {self.range[1]:g}; "
-                              f"got {value!r}")
+            raise ConfigError(
+                f"parameter {self.name} must be within {self.range[0]:g} … {self.range[1]:g}; got {value!r}"
+            )
         if self.members:
             _check_members(self, value)
         if self.type == "double_array":
@@ -105,10 +112,14 @@ class Declaration:
 def _check_members(d: Declaration, value: tuple[str, ...]) -> None:
     unknown_items = [v for v in value if v not in d.members]
     if unknown_items or not value or len(set(value)) != len(value):
-        what = f"unknown {', '.join(map(repr, unknown_items))}" if unknown_items else (
-            "none given" if not value else "a name repeated")
-        raise ConfigError(f"parameter {d.name} must list one or more of {', '.join(d.members)}, each once; "
-                          f"got {list(value)} ({what})")
+        what = (
+            f"unknown {', '.join(map(repr, unknown_items))}"
+            if unknown_items
+            else ("none given" if not value else "a name repeated")
+        )
+        raise ConfigError(
+            f"parameter {d.name} must list one or more of {', '.join(d.members)}, each once; got {list(value)} ({what})"
+        )
 
 
 def _typed(d: Declaration, value: Any) -> Any:
@@ -144,84 +155,268 @@ def _typed(d: Declaration, value: Any) -> Any:
 
 DECLARATIONS = (
     # where the model comes from, and the outputs' order (read-only)
-    Declaration("robot_description", "string", "", "URDF XML. Empty: use model_file, or else the robot_description "
-                "topic (transient local)."),
-    Declaration("model_file", "string", "", "URDF or DH (.yaml) file; package://<pkg>/<path> resolves through the "
-                "ament index; a relative path is relative to the working directory."),
+    Declaration(
+        "robot_description",
+        "string",
+        "",
+        "URDF XML. Empty: use model_file, or else the robot_description topic (transient local).",
+    ),
+    Declaration(
+        "model_file",
+        "string",
+        "",
+        "URDF or DH (.yaml) file; package://<pkg>/<path> resolves through the "
+        "ament index; a relative path is relative to the working directory.",
+    ),
     Declaration("base_link", "string", "", "URDF chain start (empty: the root link)."),
     Declaration("tip_link", "string", "", "URDF chain end (empty: the single leaf)."),
-    Declaration("joints", "string_array", None, "Order of the outputs; must name every model joint once (unset: the "
-                "chain's order)."),
-    Declaration("strict_inertia", "bool", False, "Refuse a model with a physically invalid inertia (otherwise it "
-                "loads with a warning naming the link)."),
-    Declaration("drive_file", "string", "", "Drive file (YAML: each joint's gear ratio, rotor inertia, armature, motor "
-                "friction; see the README) whose joints' drives replace the model file's; package:// like model_file."),
+    Declaration(
+        "joints",
+        "string_array",
+        None,
+        "Order of the outputs; must name every model joint once (unset: the chain's order).",
+    ),
+    Declaration(
+        "strict_inertia",
+        "bool",
+        False,
+        "Refuse a model with a physically invalid inertia (otherwise it loads with a warning naming the link).",
+    ),
+    Declaration(
+        "drive_file",
+        "string",
+        "",
+        "Drive file (YAML: each joint's gear ratio, rotor inertia, armature, motor "
+        "friction; see the README) whose joints' drives replace the model file's; package:// like model_file.",
+    ),
     Declaration("publish_mass_matrix", "bool", False, "Publish D(q) (+ the drives' armature) on ~/mass_matrix."),
-    Declaration("executor", "string", "events", "events (rclpy.experimental.EventsExecutor driven by a spin_once "
-                "loop) or single_threaded (rclpy's default executor).", choices=EXECUTORS),
+    Declaration(
+        "executor",
+        "string",
+        "events",
+        "events (rclpy.experimental.EventsExecutor driven by a spin_once "
+        "loop) or single_threaded (rclpy's default executor).",
+        choices=EXECUTORS,
+    ),
     Declaration("diagnostics_period", "double", 1.0, "Seconds between /diagnostics messages.", range=(0.05, 60.0)),
     # runtime
-    Declaration("gravity", "double_array", None, "Gravity in the base frame, m/s² (unset: the model file's).",
-                runtime=True, length=3),
+    Declaration(
+        "gravity",
+        "double_array",
+        None,
+        "Gravity in the base frame, m/s² (unset: the model file's).",
+        runtime=True,
+        length=3,
+    ),
     Declaration("payload.mass", "double", 0.0, "Payload at the tip, kg (0: none).", runtime=True, range=(0.0, 1e4)),
-    Declaration("payload.com", "double_array", (0.0, 0.0, 0.0), "Payload centre of mass in the tip frame, m.",
-                runtime=True, length=3),
-    Declaration("payload.inertia", "double_array", (0.0,) * 6, "Payload inertia about its centre of mass, tip-frame "
-                "axes, kg·m²: ixx ixy ixz iyy iyz izz (URDF convention).", runtime=True, length=6),
-    Declaration("friction.viscous", "double_array", (0.0,), "Viscous friction, N·m·s/rad: one value for every joint "
-                "or one per joint.", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("friction.coulomb", "double_array", (0.0,), "Coulomb friction, N·m: one value for every joint or one "
-                "per joint.", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("friction.smoothing", "double", 1e-3, "Coulomb smoothing: tanh(q̇ / smoothing), rad/s (the drives' "
-                "Coulomb friction too).", runtime=True, range=(1e-9, 1000.0)),
-    Declaration("friction.from_urdf", "bool", False, "Use the URDF's <dynamics damping friction> as viscous and "
-                "Coulomb friction (friction.viscous and friction.coulomb must then be left at 0).", runtime=True),
-    Declaration("drive.gear_ratio", "double_array", None, "Gear ratio per joint, motor turns per joint turn (unset: "
-                "the model or drive file's, else 1).", runtime=True, per_joint=True, nonzero=True),
-    Declaration("drive.armature", "double_array", None, "Armature per joint, kg·m² on the joint side, added to "
-                "gear_ratio² · rotor_inertia (unset: the file's, else 0).", runtime=True, per_joint=True,
-                nonnegative=True),
-    Declaration("drive.rotor_inertia", "double_array", None, "Rotor inertia per joint, kg·m², motor side (unset: the "
-                "file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("drive.viscous", "double_array", None, "Motor viscous friction per joint, N·m·s/rad, motor side "
-                "(unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("drive.coulomb_positive", "double_array", None, "Motor Coulomb friction moving in +, N·m, motor side "
-                "(unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("drive.coulomb_negative", "double_array", None, "Motor Coulomb friction moving in −, N·m, a magnitude, "
-                "motor side (unset: the file's, else 0).", runtime=True, per_joint=True, nonnegative=True),
-    Declaration("wrench.force", "double_array", (0.0, 0.0, 0.0), "Force the robot exerts at the tip, N.", runtime=True,
-                length=3),
-    Declaration("wrench.torque", "double_array", (0.0, 0.0, 0.0), "Torque the robot exerts at the tip, N·m.",
-                runtime=True, length=3),
-    Declaration("wrench.frame", "string", "tip", "Frame of wrench.force and wrench.torque.", runtime=True,
-                choices=WRENCH_FRAMES),
-    Declaration("acceleration_source", "string", "message", "Where q̈ comes from: message (JointState effort = q̈), "
-                "differentiate, zero.", runtime=True, choices=tuple(s.value for s in AccelerationSource)),
-    Declaration("differentiation.cutoff_frequency", "double", 50.0, "Low-pass cut-off for differentiated q̈, Hz.",
-                runtime=True, range=(0.01, 1e5)),
-    Declaration("clamp_to_effort_limits", "bool", True, "Clamp effort_commands to the URDF <limit effort>; clamps "
-                "are counted.", runtime=True),
-    Declaration("max_input_age", "double", 0.0, "Reject inputs older than this by the node's clock, s (0: no limit).",
-                runtime=True, range=(0.0, 86400.0), offline="it compares stamps with the node's clock"),
-    Declaration("max_input_delay", "double", 0.0, "Reject inputs that reach the node more than this later than "
-                "the quickest ones (now − stamp on the node's clock, less its smallest value of the last second or "
-                "two), s (0: no limit): after an overload, no command for a stale state. Needs stamps that advance "
-                "with the node's clock.", runtime=True, range=(0.0, 3600.0),
-                offline="it compares stamps with the node's clock"),
-    Declaration("command_terms", "string_array", TERMS, "The terms summed into effort_commands (and ~/torques' "
-                "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.", runtime=True,
-                members=TERMS),
-    Declaration("input_timeout", "double", 0.0, "Seconds without a valid joint_states input after which "
-                "timeout_policy applies, and at shutdown (0: off).", runtime=True, range=(0.0, 3600.0),
-                offline="a bag's inputs do not stop"),
-    Declaration("timeout_policy", "string", "gravity", "What effort_commands carries after input_timeout: hold "
-                "(the last command), gravity (C(q) at the last position), zero, or stop (nothing is published).",
-                runtime=True, choices=tuple(p.value for p in TimeoutPolicy)),
-    Declaration("timeout_period", "double", 0.01, "Seconds between timeout checks, and between the policy's "
-                "commands while the input is missing.", runtime=True, range=(0.001, 1.0)),
-    Declaration("terms_decimation", "integer", 1, "Publish ~/torques, the term topics and ~/mass_matrix for every "
-                "n-th processed input (effort_commands goes out for every input).", runtime=True, range=(1, 100000),
-                offline="every input's terms are written"),
+    Declaration(
+        "payload.com",
+        "double_array",
+        (0.0, 0.0, 0.0),
+        "Payload centre of mass in the tip frame, m.",
+        runtime=True,
+        length=3,
+    ),
+    Declaration(
+        "payload.inertia",
+        "double_array",
+        (0.0,) * 6,
+        "Payload inertia about its centre of mass, tip-frame axes, kg·m²: ixx ixy ixz iyy iyz izz (URDF convention).",
+        runtime=True,
+        length=6,
+    ),
+    Declaration(
+        "friction.viscous",
+        "double_array",
+        (0.0,),
+        "Viscous friction, N·m·s/rad: one value for every joint or one per joint.",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "friction.coulomb",
+        "double_array",
+        (0.0,),
+        "Coulomb friction, N·m: one value for every joint or one per joint.",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "friction.smoothing",
+        "double",
+        1e-3,
+        "Coulomb smoothing: tanh(q̇ / smoothing), rad/s (the drives' Coulomb friction too).",
+        runtime=True,
+        range=(1e-9, 1000.0),
+    ),
+    Declaration(
+        "friction.from_urdf",
+        "bool",
+        False,
+        "Use the URDF's <dynamics damping friction> as viscous and "
+        "Coulomb friction (friction.viscous and friction.coulomb must then be left at 0).",
+        runtime=True,
+    ),
+    Declaration(
+        "drive.gear_ratio",
+        "double_array",
+        None,
+        "Gear ratio per joint, motor turns per joint turn (unset: the model or drive file's, else 1).",
+        runtime=True,
+        per_joint=True,
+        nonzero=True,
+    ),
+    Declaration(
+        "drive.armature",
+        "double_array",
+        None,
+        "Armature per joint, kg·m² on the joint side, added to "
+        "gear_ratio² · rotor_inertia (unset: the file's, else 0).",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "drive.rotor_inertia",
+        "double_array",
+        None,
+        "Rotor inertia per joint, kg·m², motor side (unset: the file's, else 0).",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "drive.viscous",
+        "double_array",
+        None,
+        "Motor viscous friction per joint, N·m·s/rad, motor side (unset: the file's, else 0).",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "drive.coulomb_positive",
+        "double_array",
+        None,
+        "Motor Coulomb friction moving in +, N·m, motor side (unset: the file's, else 0).",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "drive.coulomb_negative",
+        "double_array",
+        None,
+        "Motor Coulomb friction moving in −, N·m, a magnitude, motor side (unset: the file's, else 0).",
+        runtime=True,
+        per_joint=True,
+        nonnegative=True,
+    ),
+    Declaration(
+        "wrench.force", "double_array", (0.0, 0.0, 0.0), "Force the robot exerts at the tip, N.", runtime=True, length=3
+    ),
+    Declaration(
+        "wrench.torque",
+        "double_array",
+        (0.0, 0.0, 0.0),
+        "Torque the robot exerts at the tip, N·m.",
+        runtime=True,
+        length=3,
+    ),
+    Declaration(
+        "wrench.frame", "string", "tip", "Frame of wrench.force and wrench.torque.", runtime=True, choices=WRENCH_FRAMES
+    ),
+    Declaration(
+        "acceleration_source",
+        "string",
+        "message",
+        "Where q̈ comes from: message (JointState effort = q̈), differentiate, zero.",
+        runtime=True,
+        choices=tuple(s.value for s in AccelerationSource),
+    ),
+    Declaration(
+        "differentiation.cutoff_frequency",
+        "double",
+        50.0,
+        "Low-pass cut-off for differentiated q̈, Hz.",
+        runtime=True,
+        range=(0.01, 1e5),
+    ),
+    Declaration(
+        "clamp_to_effort_limits",
+        "bool",
+        True,
+        "Clamp effort_commands to the URDF <limit effort>; clamps are counted.",
+        runtime=True,
+    ),
+    Declaration(
+        "max_input_age",
+        "double",
+        0.0,
+        "Reject inputs older than this by the node's clock, s (0: no limit).",
+        runtime=True,
+        range=(0.0, 86400.0),
+        offline="it compares stamps with the node's clock",
+    ),
+    Declaration(
+        "max_input_delay",
+        "double",
+        0.0,
+        "Reject inputs that reach the node more than this later than "
+        "the quickest ones (now − stamp on the node's clock, less its smallest value of the last second or "
+        "two), s (0: no limit): after an overload, no command for a stale state. Needs stamps that advance "
+        "with the node's clock.",
+        runtime=True,
+        range=(0.0, 3600.0),
+        offline="it compares stamps with the node's clock",
+    ),
+    Declaration(
+        "command_terms",
+        "string_array",
+        TERMS,
+        "The terms summed into effort_commands (and ~/torques' "
+        "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.",
+        runtime=True,
+        members=TERMS,
+    ),
+    Declaration(
+        "input_timeout",
+        "double",
+        0.0,
+        "Seconds without a valid joint_states input after which timeout_policy applies, and at shutdown (0: off).",
+        runtime=True,
+        range=(0.0, 3600.0),
+        offline="a bag's inputs do not stop",
+    ),
+    Declaration(
+        "timeout_policy",
+        "string",
+        "gravity",
+        "What effort_commands carries after input_timeout: hold "
+        "(the last command), gravity (C(q) at the last position), zero, or stop (nothing is published).",
+        runtime=True,
+        choices=tuple(p.value for p in TimeoutPolicy),
+    ),
+    Declaration(
+        "timeout_period",
+        "double",
+        0.01,
+        "Seconds between timeout checks, and between the policy's commands while the input is missing.",
+        runtime=True,
+        range=(0.001, 1.0),
+    ),
+    Declaration(
+        "terms_decimation",
+        "integer",
+        1,
+        "Publish ~/torques, the term topics and ~/mass_matrix for every "
+        "n-th processed input (effort_commands goes out for every input).",
+        runtime=True,
+        range=(1, 100000),
+        offline="every input's terms are written",
+    ),
 )
 BY_NAME = {d.name: d for d in DECLARATIONS}
 RUNTIME = frozenset(d.name for d in DECLARATIONS if d.runtime)
@@ -277,14 +472,18 @@ class Config:
                 model = model.with_gravity(self.gravity)
             p, f, w = self.payload, self.friction, self.wrench
             model = model.with_payload(p.mass, p.com, p.inertia)
-            per_joint = {name: _per_joint(self.values[name], name, model.dof)
-                         for name in ("friction.viscous", "friction.coulomb")}
+            per_joint = {
+                name: _per_joint(self.values[name], name, model.dof)
+                for name in ("friction.viscous", "friction.coulomb")
+            }
             if f.from_urdf:
                 given = [name for name in per_joint if any(self.values[name])]
                 if given:
-                    raise ConfigError(f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's "
-                                      "<dynamics> is the friction then (leave friction.viscous and friction.coulomb "
-                                      "at 0)")
+                    raise ConfigError(
+                        f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's "
+                        "<dynamics> is the friction then (leave friction.viscous and friction.coulomb "
+                        "at 0)"
+                    )
                 model = model.with_urdf_friction(f.smoothing)
             else:
                 model = model.with_friction(*per_joint.values(), f.smoothing)
@@ -300,8 +499,9 @@ class Config:
 def _per_joint(values: tuple[float, ...], name: str, dof: int) -> float | list[float]:
     """A per-joint parameter's value for the model: one number for every joint, or one per joint."""
     if len(values) not in (1, dof):
-        raise ConfigError(f"parameter {name} must have 1 value or {dof} (one per joint, model order), got "
-                          f"{len(values)}")
+        raise ConfigError(
+            f"parameter {name} must have 1 value or {dof} (one per joint, model order), got {len(values)}"
+        )
     return values[0] if len(values) == 1 else list(values)
 
 
@@ -314,8 +514,9 @@ def _with_drive_parameters(model: RobotModel, values: Mapping[str, Any]) -> Robo
         return model
     fields = {key: getattr(model.drives, key) for key in Drives.FIELDS}
     fields.update({key: _per_joint(value, f"drive.{key}", model.dof) for key, value in given.items()})
-    return model.with_drives(checked_drives(model.dof, *(fields[key] for key in Drives.FIELDS),
-                                            joint_names=model.joint_names))
+    return model.with_drives(
+        checked_drives(model.dof, *(fields[key] for key in Drives.FIELDS), joint_names=model.joint_names)
+    )
 
 
 def configure(values: Mapping[str, Any]) -> Config:
@@ -337,8 +538,9 @@ def declare(node: Any) -> dict[str, Any]:
     values = {}
     overrides = getattr(node, "_parameter_overrides", {})
     for d in DECLARATIONS:
-        descriptor = ParameterDescriptor(description=d.description, read_only=not d.runtime,
-                                         additional_constraints=d.constraints)
+        descriptor = ParameterDescriptor(
+            description=d.description, read_only=not d.runtime, additional_constraints=d.constraints
+        )
         if d.range is not None and d.type == "double":
             descriptor.floating_point_range = [FloatingPointRange(from_value=d.range[0], to_value=d.range[1], step=0.0)]
         if d.range is not None and d.type == "integer":
@@ -371,8 +573,11 @@ def help_text() -> str:
 
 def ignored_offline(config: Config) -> list[str]:
     """A note for each parameter set away from its default that `process` cannot apply, and why."""
-    return [f"{d.name} is ignored offline: {d.offline}" for d in DECLARATIONS
-            if d.offline and config.values[d.name] != d.default]
+    return [
+        f"{d.name} is ignored offline: {d.offline}"
+        for d in DECLARATIONS
+        if d.offline and config.values[d.name] != d.default
+    ]
 
 
 def unknown(names: Any) -> list[str]:

@@ -50,7 +50,9 @@ class DomainLease:
             f.flush()
             self._file, self.domain_id = f, domain
             return domain
-        raise RuntimeError(f"every ROS_DOMAIN_ID in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1} is leased by another run")
+        raise RuntimeError(
+            f"every ROS_DOMAIN_ID in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1} is leased by another run"
+        )
 
     def release(self) -> None:
         if self._file is not None:
@@ -91,7 +93,14 @@ FAST_ANNOUNCEMENTS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 </profiles>
 """
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-ENVIRONMENT_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR", "ROS_HOME", "AMENT_PREFIX_PATH", *PROFILE_VARIABLES)
+ENVIRONMENT_KEYS = (
+    "ROS_DOMAIN_ID",
+    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+    "ROS_LOG_DIR",
+    "ROS_HOME",
+    "AMENT_PREFIX_PATH",
+    *PROFILE_VARIABLES,
+)
 
 
 def ros_environment(
@@ -145,7 +154,9 @@ class ManagedProcess:
     def start(self) -> ManagedProcess:
         self._log = open(self.log_path, "wb")
         self.started_at = time.monotonic()
-        self.process = subprocess.Popen(list(self.args), env=dict(self.env), stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        self.process = subprocess.Popen(
+            list(self.args), env=dict(self.env), stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        )
         return self
 
     @property

@@ -49,8 +49,9 @@ class CommandTimeout:
             from rclpy.clock import Clock, ClockType
 
             self._stop_timer()
-            self._timer = self._node.create_timer(config.timeout_period, self.check,
-                                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._timer = self._node.create_timer(
+                config.timeout_period, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
             self._period = config.timeout_period
 
     def _stop_timer(self) -> None:
@@ -116,8 +117,10 @@ class CommandTimeout:
             now, _, _ = self._now()
             status = f"timed out: {config.timeout_policy} for {silence_s(state, now) - config.input_timeout:.1f} s"
             level = max(level, WARN)
-            message = (f"no valid input for {silence_s(state, now):.1f} s (input_timeout {config.input_timeout:g} "
-                       f"s): timeout_policy {config.timeout_policy}")
+            message = (
+                f"no valid input for {silence_s(state, now):.1f} s (input_timeout {config.input_timeout:g} "
+                f"s): timeout_policy {config.timeout_policy}"
+            )
         else:
             status = f"ok (input_timeout {config.input_timeout:g} s, timeout_policy {config.timeout_policy})"
         return level, message, [*pairs, ("input timeout", status), ("input timeouts", str(state.timeouts))]

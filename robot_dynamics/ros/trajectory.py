@@ -35,14 +35,15 @@ class TrajectoryAnnotator:
         self.rejected = 0
         self.last_rejection: Rejection | None = None
         self._publisher = node._qos_overridable(node.create_publisher, JointTrajectory, JOINT_TRAJECTORY_OUTPUT.topic)
-        self._subscription = node._qos_overridable(node.create_subscription, JointTrajectory, TRAJECTORY_INPUT_TOPIC,
-                                                   self.on_trajectory)
+        self._subscription = node._qos_overridable(
+            node.create_subscription, JointTrajectory, TRAJECTORY_INPUT_TOPIC, self.on_trajectory
+        )
 
     def on_trajectory(self, msg: Any) -> None:
         pipeline = self._node.pipeline
         try:
             result = annotate(pipeline, points(msg.joint_names, trajectory_points(msg)))
-        except Exception as exc:  # noqa: BLE001 — one bad message must never take the node down
+        except Exception as exc:
             result = Rejection(Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
         if isinstance(result, Rejection):
             self._reject(result)
@@ -63,5 +64,8 @@ class TrajectoryAnnotator:
     def pairs(self) -> list[tuple[str, str]]:
         """The /diagnostics key/value pairs."""
         last = str(self.last_rejection) if self.last_rejection else ""
-        return [("trajectories annotated", str(self.annotated)), ("trajectories rejected", str(self.rejected)),
-                ("last trajectory rejection", last)]
+        return [
+            ("trajectories annotated", str(self.annotated)),
+            ("trajectories rejected", str(self.rejected)),
+            ("last trajectory rejection", last),
+        ]

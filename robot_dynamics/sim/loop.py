@@ -134,7 +134,7 @@ def run_case(
             ff = feed.command(stamp if stamped else None, due, float(t[k]), late_ok=True)
         else:
             waiting_since, alive = time.monotonic(), node_alive()
-            if not bridge.spin_until(lambda: feed.ready(stamp), timeout if alive else 0.0, slice_s=timeout):
+            if not bridge.spin_until(lambda: feed.ready(stamp), timeout if alive else 0.0, slice_s=timeout):  # noqa: B023 - called in this step
                 feed.counts.timeouts += 1
             ff = feed.command(stamp, waited, float(t[k]))
             waited += time.monotonic() - waiting_since if alive else timeout  # a dead node's step: a whole timeout

@@ -185,8 +185,10 @@ def build_robot(model: RobotModel, model_path: str | Path, *, source: str = "aut
     """The simulated robot for `model` (loaded from `model_path`): `source` urdf, mjcf or auto (urdf for URDF files)."""
     is_urdf = Path(model_path).suffix.lower() not in (".yaml", ".yml")
     if not model.is_chain:  # MuJoCo's own reading and the export both simulate one serial chain of free joints
-        raise ModelError("the simulation takes a serial chain; this model has mimic joints or moving branches",
-                         source=str(model_path))
+        raise ModelError(
+            "the simulation takes a serial chain; this model has mimic joints or moving branches",
+            source=str(model_path),
+        )
     if source == "auto":
         source = "urdf" if is_urdf else "mjcf"
     if source == "urdf":

@@ -40,8 +40,9 @@ def load_model(
     if text.lstrip("\ufeff \t\r\n").startswith("<"):
         from robot_dynamics.sources import urdf
 
-        model = urdf.load_urdf_string(text, base_link=base_link, tip_link=tip_link, source="<robot_description>",
-                                      strict_inertia=strict_inertia)
+        model = urdf.load_urdf_string(
+            text, base_link=base_link, tip_link=tip_link, source="<robot_description>", strict_inertia=strict_inertia
+        )
     else:
         path = Path(text)
         try:

@@ -170,7 +170,7 @@ def parse_dh(data: Any, source: str) -> DHDescription:
     parameters = _mapping(top.get("parameters", {}) or {}, "parameters", source, None)
     for key in parameters:
         if isinstance(key, bool):
-            message = f"parameters: YAML reads on/off/yes/no as {key}: quote the name (\"off\": ...)"
+            message = f'parameters: YAML reads on/off/yes/no as {key}: quote the name ("off": ...)'
             raise ModelError(message, source=source)
         if not isinstance(key, str) or not key.isidentifier():
             raise ModelError(f"parameters: {shown(key)} is not a valid name (letters, digits, _)", source=source)

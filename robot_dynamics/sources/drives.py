@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from robot_dynamics.drives import Drives, checked_drives
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
-from robot_dynamics.drives import Drives, checked_drives
 
 FIELDS = ("gear_ratio", "rotor_inertia", "armature", "viscous", "coulomb")
 _TOP = ("drives",)
@@ -73,8 +73,9 @@ def with_joint_drives(model: RobotModel, given: Mapping[str, Mapping[str, float]
     for joint, values in given.items():
         if joint not in names:
             if joint in model.mimic_joints:
-                raise ModelError(f"drives.{joint}: it is a mimic joint: give the drive of the joint it follows",
-                                 source=source)
+                raise ModelError(
+                    f"drives.{joint}: it is a mimic joint: give the drive of the joint it follows", source=source
+                )
             close = difflib.get_close_matches(joint, names, n=3, cutoff=0.5)
             joints = ", ".join(names)
             hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else f" (joints: {joints})"
@@ -101,8 +102,9 @@ def read_drive_file(path: str | Path, model: RobotModel) -> RobotModel:
         at = f" at line {mark.line + 1}" if mark is not None else ""
         raise ModelError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=source) from None
     if not isinstance(data, dict) or set(map(str, data)) != set(_TOP) or not isinstance(data["drives"], dict):
-        raise ModelError("a drive file is one mapping 'drives:' of joint name → its drive (see the README)",
-                         source=source)
+        raise ModelError(
+            "a drive file is one mapping 'drives:' of joint name → its drive (see the README)", source=source
+        )
     try:
         given = {str(joint): parse_drive(spec, f"drives.{joint}") for joint, spec in data["drives"].items()}
     except ModelError as exc:

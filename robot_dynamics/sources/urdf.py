@@ -104,6 +104,7 @@ def load_urdf_file(
         raise ModelError(f"cannot read the file: {exc.strerror or exc}", source=source) from None
     return load_urdf_string(data, base_link=base_link, tip_link=tip_link, source=source, strict_inertia=strict_inertia)
 
+
 # ---------------------------------------------------------------------------------------------- the chain
 def choose_ends(tree: UrdfTree, base_link: str | None, tip_link: str | None) -> tuple[str, str]:
     """base_link (default the root) and tip_link (default the single leaf below the base)."""
@@ -181,8 +182,10 @@ def _mimic_relations(tree: UrdfTree, notes: list[str]) -> dict[str, _Follows]:
             continue
         leader = joints.get(joint.mimic)
         if leader is None:
-            notes.append(f"{tree.source}: joint '{joint.name}' mimics '{joint.mimic}', which the file does not "
-                         "define: it is taken as an independent joint")
+            notes.append(
+                f"{tree.source}: joint '{joint.name}' mimics '{joint.mimic}', which the file does not "
+                "define: it is taken as an independent joint"
+            )
         elif leader.type in _UNSUPPORTED:
             raise ModelError(f"joint '{joint.name}' mimics the {leader.type} joint '{leader.name}'", source=tree.source)
         else:
@@ -194,8 +197,10 @@ def _mimic_relations(tree: UrdfTree, notes: list[str]) -> dict[str, _Follows]:
             a, b = a * current.mimic_multiplier, a * current.mimic_offset + b
             current = direct[current.name]
             if current.name in seen:
-                raise ModelError(f"mimic joints follow each other in a circle: {' → '.join([*seen, current.name])}",
-                                 source=tree.source)
+                raise ModelError(
+                    f"mimic joints follow each other in a circle: {' → '.join([*seen, current.name])}",
+                    source=tree.source,
+                )
             seen.append(current.name)
         relations[name] = _Follows(current.name if current.moving else None, a, b)
     return relations
@@ -291,8 +296,10 @@ def _moving_joints(tree: UrdfTree, path: list[UrdfJoint], base: str, relations: 
         if joint.moving and follows is not None and follows.leader is not None and follows.leader not in drivers:
             leader = next(j for j in tree.joints if j.name == follows.leader)
             if leader.parent not in below:
-                raise ModelError(f"joint '{joint.name}' on the chain follows '{leader.name}', which is not below "
-                                 f"base link '{base}'", source=tree.source)
+                raise ModelError(
+                    f"joint '{joint.name}' on the chain follows '{leader.name}', which is not below base link '{base}'",
+                    source=tree.source,
+                )
             drivers.append(follows.leader)
 
     def driver(joint: UrdfJoint) -> str | None:
@@ -313,8 +320,11 @@ def build_model(
     relations = _mimic_relations(tree, notes)
     moving = _moving_joints(tree, path, base, relations)
     if not any(joint.name in moving for joint in path):
-        raise ModelError(f"no moving joints between base link '{base}' and tip link '{tip}' (those on the chain "
-                         "follow fixed joints)", source=tree.source)
+        raise ModelError(
+            f"no moving joints between base link '{base}' and tip link '{tip}' (those on the chain "
+            "follow fixed joints)",
+            source=tree.source,
+        )
     folding = _Folding(tree, moving, relations, strict_inertia, notes)
     joints: list[Joint] = []
     bodies: list[RigidBody] = []
@@ -364,4 +374,3 @@ def _branches(folding: _Folding, base: str, on_chain: set[str]) -> tuple[Branch,
             else:
                 frames[joint.child] = (owner, pose @ folding.transform(joint))
     return tuple(branches)
-

@@ -28,6 +28,7 @@ _JOINT_TYPES = (*_MOVING, "fixed", *_UNSUPPORTED)
 _INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _MIN_AXIS_NORM = 1e-12
 
+
 # ---------------------------------------------------------------------------------------------- plain data
 @dataclass(frozen=True)
 class UrdfJoint:
@@ -122,7 +123,7 @@ def _numbers(element: ET.Element, attribute: str, count: int, where: str, source
     raw = short_name(raw)
     if len(words) != count:
         raise ModelError(
-            f"{where}: <{tag} {attribute}=\"{raw}\"> must be {count} number{'s' if count > 1 else ''}, "
+            f'{where}: <{tag} {attribute}="{raw}"> must be {count} number{"s" if count > 1 else ""}, '
             f"got {len(words)} value{'s' if len(words) != 1 else ''}",
             source=source,
         )
@@ -225,7 +226,7 @@ def _effort(element: ET.Element, where: str, source: str) -> float | None:
         return None
     effort = _number(limit, "effort", where, source)
     if effort < 0.0:
-        raise ModelError(f"{where}: <limit effort=\"{limit.get('effort')}\"> must be ≥ 0", source=source)
+        raise ModelError(f'{where}: <limit effort="{limit.get("effort")}"> must be ≥ 0', source=source)
     return effort if effort > 0.0 else None
 
 

@@ -83,9 +83,7 @@ def symbolic_chain(model: str | Path | RobotModel, *, symbolic: bool = False, sl
     if not is_dh and (symbolic or slender):
         what = "symbolic parameters (--symbolic) need" if symbolic else "slender links (--slender) need"
         why = "the file's named parameters" if symbolic else "cylinder links whose radius can be set to 0"
-        raise ModelError(
-            f"{what} a DH file (.yaml) with {why}; a URDF has numbers and inertias only", source=str(path)
-        )
+        raise ModelError(f"{what} a DH file (.yaml) with {why}; a URDF has numbers and inertias only", source=str(path))
     if not is_dh:
         return numeric_chain(load_model(path))
     description = dh.read_dh(path)

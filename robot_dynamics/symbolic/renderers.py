@@ -225,5 +225,3 @@ def to_c(form: ClosedForm) -> str:
     lines.append(f"    for (int i = 0; i < {n}; ++i) tau[i] = inertia[i] + coriolis[i] + gravity[i];")
     lines.append("}")
     return "\n".join(lines) + "\n"
-
-
