@@ -155,7 +155,7 @@ def test_age_check_uses_the_given_clock():
 def test_quoted_names_and_the_tally_stay_short():
     assert quoted(["a", "b"]) == "'a', 'b'"
     assert quoted([str(k) for k in range(20)], limit=3) == "'0', '1', '2', … (20 in all)"
-    assert quoted(["x" * 100]) == f"'{'x' * 64}…(100 characters)'"
+    assert quoted(["x" * 100]) == f"'{'x' * 40}…(100 characters)'"
     t = Tally()
     t.add(Rejection(Reason.NON_FINITE, "first"))
     t.add(Rejection(Reason.MISSING_JOINT, "m"), 3)

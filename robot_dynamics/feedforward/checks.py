@@ -21,8 +21,8 @@ Vector = NDArray[np.float64]
 Index = NDArray[np.intp]
 
 NS = 1_000_000_000
-MAX_NAME = 64  # characters of a name quoted in a warning or an error
-MAX_NAMES = 12  # names quoted before "… (n in all)"
+MAX_NAME = 40  # characters of a name quoted in a warning or an error
+MAX_NAMES = 8  # names quoted before "… (n in all)": a warning line stays well under 500 characters
 
 
 class Reason(str, Enum):
@@ -154,7 +154,7 @@ class JointMatcher:
             return Layout(None, Rejection(Reason.DUPLICATE_NAME, detail))
         missing = [j for j in self.model_joints if j not in where]
         if missing:
-            detail = f"model joint(s) {quoted(missing)} not in the message (it has {quoted(names, limit=8)})"
+            detail = f"model joint(s) {quoted(missing)} not in the message (it has {quoted(names, limit=4)})"
             return Layout(None, Rejection(Reason.MISSING_JOINT, detail))
         return Layout(np.array([where[j] for j in self.model_joints], dtype=np.intp), None)
 
