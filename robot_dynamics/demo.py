@@ -16,9 +16,7 @@ The demo's topics live under /robot_dynamics_demo, so even on a robot's ROS_DOMA
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -188,19 +186,7 @@ class LiveTable:
 
 def run_live(args: argparse.Namespace) -> int:
     """Start the node, feed it the trajectory over DDS, show and plot what it publishes, stop it."""
-    from robot_dynamics.ros.processes import ENVIRONMENT_KEYS, DomainLease, node_process, ros_environment
-
-    lease = DomainLease()
-    domain = args.domain_id
-    if domain is None and os.environ.get("ROS_DOMAIN_ID"):
-        domain = int(os.environ["ROS_DOMAIN_ID"])
-    if domain is None:
-        domain = lease.acquire()
-    log_dir = Path(os.environ.get("ROS_LOG_DIR") or tempfile.mkdtemp(prefix="robot_dynamics_demo_"))
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_environment(domain, log_dir, fast_discovery=True)  # the node is found in ~0.2 s instead of up to 3 s
-    saved = {k: os.environ.get(k) for k in ENVIRONMENT_KEYS}
-    os.environ.update({k: env[k] for k in ENVIRONMENT_KEYS if k in env})  # this process's rclpy: the same domain etc.
+    from robot_dynamics.ros.processes import local_ros, node_process
 
     ros_args = ["--params-file", str(DEFAULT_PARAMS), "-r", f"__ns:={NAMESPACE}"]
     if args.model is not None:
@@ -208,27 +194,22 @@ def run_live(args: argparse.Namespace) -> int:
         ros_args += ["-p", f"base_link:={args.base_link}"] if args.base_link else []
         ros_args += ["-p", f"tip_link:={args.tip_link}"] if args.tip_link else []
     model = _offline_model(args)  # the same model in this process: to check the node's numbers against
-    node = node_process(ros_args, env, log_dir / "demo_inverse_dynamics_node.log")
-    print(f"robot-dynamics demo: {model.describe()}")
-    print(f"  starting {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(node.args))}")
-    print(f"  ROS_DOMAIN_ID={domain}, discovery on this machine only; topics under {NAMESPACE}/")
-    client = None
-    try:
-        node.start()
-        client = DemoClient(model.joint_names)
-        return client.run(node, model, args)
-    finally:
-        if client is not None:
-            client.close()
-        code = node.stop()
-        if code not in (0, None):
-            print(f"  the node exited with {code}; its log: {node.log_path}", file=sys.stderr)
-        lease.release()
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with local_ros(args.domain_id, "robot_dynamics_demo_") as ros:
+        node = node_process(ros_args, ros.env, ros.log_dir / "demo_inverse_dynamics_node.log")
+        print(f"robot-dynamics demo: {model.describe()}")
+        print(f"  starting {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(node.args))}")
+        print(f"  ROS_DOMAIN_ID={ros.domain_id}, discovery on this machine only; topics under {NAMESPACE}/")
+        client = None
+        try:
+            node.start()
+            client = DemoClient(model.joint_names)
+            return client.run(node, model, args)
+        finally:
+            if client is not None:
+                client.close()
+            code = node.stop()
+            if code not in (0, None):
+                print(f"  the node exited with {code}; its log: {node.log_path}", file=sys.stderr)
 
 
 class DemoClient:

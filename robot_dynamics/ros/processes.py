@@ -16,7 +16,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -218,3 +219,39 @@ def node_process(
 ) -> ManagedProcess:
     """The inverse_dynamics node as a user starts it: `inverse_dynamics_node [args] --ros-args ...` (not started)."""
     return ManagedProcess([*node_executable(), *extra_args, "--ros-args", *ros_args], env, log_path)
+
+
+@dataclass
+class LocalRos:
+    """The ROS environment of one run of a tool that starts its own nodes (the demo, the simulation): a domain on
+    this machine only, logs in one folder, fast discovery, applied to this process too (its own rclpy)."""
+
+    domain_id: int
+    env: dict[str, str]
+    log_dir: Path
+
+
+@contextmanager
+def local_ros(domain_id: int | None, prefix: str) -> Iterator[LocalRos]:
+    """`domain_id`, else ROS_DOMAIN_ID, else a leased domain; logs under ROS_LOG_DIR, else a new folder named with
+    `prefix`. This process's environment is put back, and the lease released, on leaving."""
+    lease = DomainLease()
+    domain = domain_id
+    if domain is None and os.environ.get("ROS_DOMAIN_ID"):
+        domain = int(os.environ["ROS_DOMAIN_ID"])
+    if domain is None:
+        domain = lease.acquire()
+    log_dir = Path(os.environ.get("ROS_LOG_DIR") or tempfile.mkdtemp(prefix=prefix))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(domain, log_dir, fast_discovery=True)  # nodes found in ~0.2 s instead of up to 3 s
+    saved = {k: os.environ.get(k) for k in ENVIRONMENT_KEYS}
+    os.environ.update({k: env[k] for k in ENVIRONMENT_KEYS if k in env})
+    try:
+        yield LocalRos(domain, env, log_dir)
+    finally:
+        lease.release()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

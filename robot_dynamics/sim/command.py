@@ -6,10 +6,8 @@ This module imports neither mujoco nor rclpy until the command runs, so `robot-d
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
-import tempfile
 from pathlib import Path
 from types import FrameType
 
@@ -204,43 +202,28 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_live(args: argparse.Namespace, prepared) -> int:
-    from robot_dynamics.ros.processes import ENVIRONMENT_KEYS, DomainLease, ros_environment
+    from robot_dynamics.ros.processes import local_ros
     from robot_dynamics.sim import report, session
 
     config = prepared.config
-    lease = DomainLease()
-    domain = args.domain_id
-    if domain is None and os.environ.get("ROS_DOMAIN_ID"):
-        domain = int(os.environ["ROS_DOMAIN_ID"])
-    if domain is None:
-        domain = lease.acquire()
-    log_dir = Path(os.environ.get("ROS_LOG_DIR") or tempfile.mkdtemp(prefix="robot_dynamics_sim_"))
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_environment(domain, log_dir, fast_discovery=True)
-    saved = {k: os.environ.get(k) for k in ENVIRONMENT_KEYS}
-    os.environ.update({k: env[k] for k in ENVIRONMENT_KEYS if k in env})  # this process's rclpy: the same domain
     model, robot = prepared.model, prepared.robots[None]
-    print(f"robot-dynamics sim: {model.describe()}")
-    print(f"  simulated robot: {robot.describe()}, MuJoCo {_mujoco_version()}")
-    print(f"  controller: {_gains_text(config, prepared)}")
-    print(f"  trajectory: {prepared.desired.description}; {config.cases[0].mode}")
-    if any(c.feedforward for c in config.cases):
-        verb = "expecting a running" if not config.start_node else "starting"
-        print(f"  {verb} inverse_dynamics_node --ros-args {' '.join(prepared.node_arguments())}")
-    print(f"  ROS_DOMAIN_ID={domain}, discovery on this machine only; topics under {config.topics.namespace}/")
-    try:
-        progress = report.TerminalProgress(rate=config.rate)
-        results = session.run(prepared, env, log_dir, progress=progress, say=progress.say)
-    except RuntimeError as exc:
-        print(f"robot-dynamics sim: error: {exc}; logs in {log_dir}", file=sys.stderr)
-        return 1
-    finally:
-        lease.release()
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with local_ros(args.domain_id, "robot_dynamics_sim_") as ros:
+        print(f"robot-dynamics sim: {model.describe()}")
+        print(f"  simulated robot: {robot.describe()}, MuJoCo {_mujoco_version()}")
+        print(f"  controller: {_gains_text(config, prepared)}")
+        print(f"  trajectory: {prepared.desired.description}; {config.cases[0].mode}")
+        if any(c.feedforward for c in config.cases):
+            verb = "expecting a running" if not config.start_node else "starting"
+            print(f"  {verb} inverse_dynamics_node --ros-args {' '.join(prepared.node_arguments())}")
+        print(
+            f"  ROS_DOMAIN_ID={ros.domain_id}, discovery on this machine only; topics under {config.topics.namespace}/"
+        )
+        try:
+            progress = report.TerminalProgress(rate=config.rate)
+            results = session.run(prepared, ros.env, ros.log_dir, progress=progress, say=progress.say)
+        except RuntimeError as exc:
+            print(f"robot-dynamics sim: error: {exc}; logs in {ros.log_dir}", file=sys.stderr)
+            return 1
     print()
     print(report.error_table(results, model.joint_names))
     print("\n".join(report.legend(results)))
