@@ -27,6 +27,8 @@ FIELDS = (("positions", "position"), ("velocities", "velocity"), ("accelerations
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `annotate` subcommand."""
+    from robot_dynamics.bags.commands import add_model_arguments, comma_list
+
     p = subparsers.add_parser(
         "annotate",
         help="fill a trajectory file's efforts by inverse dynamics (YAML JointTrajectory or CSV)",
@@ -35,13 +37,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "node's command (its command_terms, clamped), and write it with the efforts filled in.",
     )
     p.add_argument("trajectory", metavar="FILE", help="a .yaml/.yml or .csv trajectory")
+    add_model_arguments(p)
     p.add_argument(
-        "--model", metavar="MODEL", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
+        "--command-terms", type=comma_list, metavar="T1,T2", help="the terms summed into each effort (default: all)"
     )
-    p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
-    p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
-    p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
-    p.add_argument("--command-terms", metavar="T1,T2", help="the terms summed into each effort (default: all)")
     p.add_argument("--no-clamp", action="store_true", help="do not clamp the efforts to the effort limits")
     p.add_argument("--node", default="/inverse_dynamics", metavar="NAME", help="the node's name in --params")
     p.add_argument("-o", "--output", metavar="FILE", help="where to write (default: standard output)")
@@ -62,14 +61,13 @@ def run(args: argparse.Namespace) -> int:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
-    terms = tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None
     options = NodeOptions(
         model=args.model,
         params=Path(args.params) if args.params else None,
         base_link=args.base_link,
         tip_link=args.tip_link,
         clamp=False if args.no_clamp else None,
-        command_terms=terms,
+        command_terms=args.command_terms,
         node=fully_qualified(args.node),
     )
     _, pipeline, _, notes = node_pipeline(options)

@@ -39,6 +39,22 @@ def _remap(value: str) -> tuple[str, str]:
     return source, target
 
 
+def add_model_arguments(p: argparse.ArgumentParser) -> None:
+    """Where the node's model and parameters come from, for the tools that stand in for the node offline
+    (`process`, `annotate`): the model file, the params file, the URDF chain's ends."""
+    p.add_argument(
+        "--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
+    )
+    p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
+    p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
+    p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
+
+
+def comma_list(text: str) -> tuple[str, ...]:
+    """'gravity, friction' → ('gravity', 'friction'): a list option as the command line writes it."""
+    return tuple(item.strip() for item in text.split(","))
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add replay, record, process and inspect."""
     _add_replay(subparsers)
@@ -117,12 +133,7 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
         "flags below.",
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
-    p.add_argument(
-        "--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
-    )
-    p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
-    p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
-    p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
+    add_model_arguments(p)
     p.add_argument("--topic", default=DEFAULT_TOPIC, help=f"input JointState topic (default {DEFAULT_TOPIC})")
     p.add_argument(
         "--acceleration-source",
@@ -136,6 +147,7 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-clamp", action="store_true", help="do not clamp effort_commands to the effort limits")
     p.add_argument(
         "--command-terms",
+        type=comma_list,
         metavar="T1,T2",
         help="the terms summed into effort_commands, e.g. gravity (default: all; the node's command_terms)",
     )

@@ -417,7 +417,7 @@ def run(args: Any) -> int:
         mass_matrix=True if args.mass_matrix else None,
         clamp=False if args.no_clamp else None,
         node=fully_qualified(args.node),
-        command_terms=tuple(t.strip() for t in args.command_terms.split(",")) if args.command_terms else None,
+        command_terms=args.command_terms,
         strict_inertia=True if getattr(args, "strict_inertia", False) else None,
         drive_file=getattr(args, "drive_file", None),
     )
