@@ -38,6 +38,19 @@ CONNECT_TIMEOUT = 30.0  # s: node start + DDS discovery, on a loaded machine
 DRAIN_TIMEOUT = 2.0  # s: waiting for the last outputs after the last input
 NS = 1_000_000_000
 TERMS = ("inertia", "coriolis", "gravity", "friction", "external")
+# The demo is a finite stream that must arrive whole: on a loaded machine a stalled process would overflow the node's
+# keep-last-10 queues, so the demo makes its input and the outputs it reads (publisher side) hold the whole run.
+DEMO_TOPICS = (
+    f"{NAMESPACE}/joint_states.subscription",
+    f"{NAMESPACE}/effort_commands.publisher",
+    f"{NODE}/torques.publisher",
+    *(f"{NODE}/{name}.publisher" for name in TERMS),
+)
+
+
+def queue_depth(args: argparse.Namespace) -> int:
+    """Every message of the run, plus the start-up handshakes."""
+    return int(args.duration * args.rate) + 100
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -189,20 +202,24 @@ def run_live(args: argparse.Namespace) -> int:
     from robot_dynamics.ros.processes import local_ros, node_process
 
     ros_args = ["--params-file", str(DEFAULT_PARAMS), "-r", f"__ns:={NAMESPACE}"]
+    depth = queue_depth(args)
+    overrides = [a for topic in DEMO_TOPICS for a in ("-p", f"qos_overrides.{topic}.depth:={depth}")]
     if args.model is not None:
         ros_args += ["-p", f"model_file:={Path(args.model).resolve()}"]
         ros_args += ["-p", f"base_link:={args.base_link}"] if args.base_link else []
         ros_args += ["-p", f"tip_link:={args.tip_link}"] if args.tip_link else []
     model = _offline_model(args)  # the same model in this process: to check the node's numbers against
     with local_ros(args.domain_id, "robot_dynamics_demo_") as ros:
-        node = node_process(ros_args, ros.env, ros.log_dir / "demo_inverse_dynamics_node.log")
+        node = node_process(ros_args + overrides, ros.env, ros.log_dir / "demo_inverse_dynamics_node.log")
         print(f"robot-dynamics demo: {model.describe()}")
-        print(f"  starting {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(node.args))}")
+        shown = node.args[: len(node.args) - len(overrides)]
+        print(f"  starting {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(shown))}")
+        print(f"    + qos_overrides: depth {depth} on its input and the outputs shown here (the whole run fits)")
         print(f"  ROS_DOMAIN_ID={ros.domain_id}, discovery on this machine only; topics under {NAMESPACE}/")
         client = None
         try:
             node.start()
-            client = DemoClient(model.joint_names)
+            client = DemoClient(model.joint_names, depth)
             return client.run(node, model, args)
         finally:
             if client is not None:
@@ -215,7 +232,7 @@ def run_live(args: argparse.Namespace) -> int:
 class DemoClient:
     """The demo's own rclpy node (in its own context): publishes the trajectory, collects the node's outputs."""
 
-    def __init__(self, joints: list[str]) -> None:
+    def __init__(self, joints: list[str], depth: int) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.signals import SignalHandlerOptions
@@ -234,7 +251,7 @@ class DemoClient:
         self.received = Received()
         self.handshakes = 0  # copies of the first sample sent until the node answered one (counted by the node too)
         r = self.received
-        reliable = 100  # depth; reliable and volatile, like the node's defaults
+        reliable = depth  # reliable and volatile, like the node's defaults; deep enough for the whole run
         self.publisher = self.node.create_publisher(JointState, f"{NAMESPACE}/joint_states", reliable)
         self.subscriptions = {
             "effort_commands": self.node.create_subscription(

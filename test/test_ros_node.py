@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import re
 import signal
 import subprocess
@@ -675,21 +676,50 @@ def test_sigint_and_sigterm_end_the_node_cleanly_within_2_s(ros_env, probe, sig,
 
 
 # ------------------------------------------------------------------------------------ the demo, the launch file
-def test_the_demo_runs_the_node_over_dds_and_writes_the_plot(ros_env, tmp_path):
-    """`robot-dynamics demo`: the node as a subprocess, the trajectory over DDS, the PNG; nothing left running."""
+def _demo_node_pid() -> int:
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if b"__ns:=/robot_dynamics_demo" in cmdline.read_bytes():
+                return int(cmdline.parent.name)
+        except OSError:
+            pass
+    raise AssertionError("the demo's node process was not found")
+
+
+def test_the_demo_runs_the_node_over_dds_and_writes_the_plot_even_when_the_node_stalls(ros_env, tmp_path):
+    """`robot-dynamics demo`: the node as a subprocess, the trajectory over DDS, the PNG; nothing left running.
+
+    The node is stopped (SIGSTOP) for 0.4 s while the demo publishes at 100 Hz: 40 messages, more than ROS's default
+    keep-last 10, as a loaded machine would stall it. The demo's queues hold the whole run, so nothing is lost.
+    """
     plot = tmp_path / "terms.png"
-    result = subprocess.run(
+    demo = subprocess.Popen(
         [sys.executable, "-m", "robot_dynamics", "demo", "--duration", "1", "--plot", str(plot)],
         env=dict(ros_env.env),
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
         text=True,
-        timeout=120,
         cwd=tmp_path,
     )
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "100 of 100 inputs answered" in result.stdout and "= 0.0e+00 N·m" in result.stdout
-    counted = re.search(r"received (\d+) \((\d+) of them the start-up handshake\)", result.stdout)
-    assert counted and int(counted[1]) == 100 + int(counted[2]) >= 101, result.stdout  # every message the node saw
+    try:
+        lines = []
+        for line in demo.stdout:
+            lines.append(line)
+            if "node answering" in line:
+                pid = _demo_node_pid()
+                os.kill(pid, signal.SIGSTOP)
+                time.sleep(0.4)
+                os.kill(pid, signal.SIGCONT)
+                break
+        out = "".join(lines) + demo.stdout.read()
+        code = demo.wait(timeout=120)
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    assert code == 0, out
+    assert "100 of 100 inputs answered" in out and "= 0.0e+00 N·m" in out
+    counted = re.search(r"received (\d+) \((\d+) of them the start-up handshake\)", out)
+    assert counted and int(counted[1]) == 100 + int(counted[2]) >= 101, out  # every message the node saw
     assert plot.is_file() and plot.stat().st_size > 10_000
     leftovers = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
