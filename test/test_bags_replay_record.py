@@ -201,7 +201,9 @@ def test_process_output_equals_the_running_nodes_fed_the_same_bag_through_replay
     params.write_text(
         f"/**:\n  ros__parameters:\n    model_file: {panda_urdf()}\n    tip_link: panda_hand\n"
         "    acceleration_source: message\n    clamp_to_effort_limits: true\n"
-        "    qos:\n      input:\n        depth: 200\n"
+        "    qos_overrides:\n"  # the whole bag fits every queue: a stall on a loaded machine loses nothing
+        "      /joint_states:\n        subscription:\n          depth: 200\n"
+        + "".join(f"      {topic}:\n        publisher:\n          depth: 200\n" for topic in OUTPUTS)
     )
     node = ros_env.node("panda", ["--params-file", str(params)]).start()
     recorder = _record(ros_env, tmp_path / "rec", *OUTPUTS)
