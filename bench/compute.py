@@ -8,7 +8,7 @@ P1  one sample, all terms and the total: our `RobotModel.inverse_dynamics` (the 
     as ratios to Pinocchio computing the same outputs (rnea for the total, computeGeneralizedGravity,
     nonLinearEffects; inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda) ≤ 0.5.
 P2  batch throughput over N samples: our batch call (the same entry point on (N, n) arrays) against `pin.rnea` in a
-    Python loop. Target ≥ 3.
+    Python loop. Target ≥ 5.
 P3  growth of the single-sample time from 6 to 48 joints: the exponent of a log-log least-squares fit. Target ≤ 1.3.
 
 Robots: the lecture's two-link arm (config/two_link_arm.yaml), UR5 and Franka Panda (example-robot-data URDFs; the
@@ -47,7 +47,7 @@ from robot_dynamics.model import Joint, RigidBody, RobotModel  # noqa: E402
 from robot_dynamics.spatial import REVOLUTE, trans  # noqa: E402
 
 SYNTHETIC_SIZES = (6, 12, 24, 48)
-TARGET_P1, TARGET_P2, TARGET_P3 = 0.5, 3.0, 1.3
+TARGET_P1, TARGET_P2, TARGET_P3 = 0.5, 5.0, 1.3
 
 
 @dataclass
@@ -226,6 +226,11 @@ def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
     def ours_full():
         return model.inverse_dynamics(q, qd, qdd).total
 
+    Q, Qd, Qdd = q[None].copy(), qd[None].copy(), qdd[None].copy()
+
+    def ours_batch_of_one():  # the batch form of the same call, N = 1: it must not cost more
+        return model.inverse_dynamics(Q, Qd, Qdd).total
+
     def ours_kernel():
         return fast.inverse_dynamics(kernel, q, qd, qdd)
 
@@ -235,7 +240,7 @@ def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
     def pin_rnea():
         return pin.rnea(pm, pd, q, qd, qdd)
 
-    methods = {"full": ours_full, "kernel": ours_kernel, "pin": pinocchio}
+    methods = {"full": ours_full, "kernel": ours_kernel, "pin": pinocchio, "batch1": ours_batch_of_one}
     methods["pin_rnea"] = pin_rnea
     for fn in methods.values():
         fn()
@@ -360,20 +365,23 @@ def main() -> None:
     print("    full   model.inverse_dynamics(q, qd, qdd).total: the public call (checks, friction, wrench, Terms)")
     print("    kernel fast.inverse_dynamics(model.kernel, q, qd, qdd): the kernel's entry point, the (7, n) block")
     print("    pin    rnea + nonLinearEffects + computeGeneralizedGravity; inertia = rnea − nle, Coriolis = nle − g")
+    print("    N=1    model.inverse_dynamics on (1, n) arrays: the batch form of the public call")
     p1_results, rows = {}, []
     for r in robots:
         t = p1(r, reps, calls)
         p1_results[r.name] = t
         rows.append(
             [r.name, r.model.dof]
-            + [f"{np.median(t[k]) * 1e6:.2f}" for k in ("full", "kernel", "pin", "pin_rnea")]
+            + [f"{np.median(t[k]) * 1e6:.2f}" for k in ("full", "kernel", "batch1", "pin", "pin_rnea")]
             + [f"{ratio(t[k], t['pin']):.2f}" for k in ("full", "kernel")]
+            + [f"{ratio(t['batch1'], t['full']):.2f}"]
         )
-    table(["robot", "n", "full", "kernel", "pin", "pin rnea", "full/pin", "kernel/pin"], rows)
+    table(["robot", "n", "full", "kernel", "N=1", "pin", "pin rnea", "full/pin", "kernel/pin", "N=1/full"], rows)
     panda = p1_results["Panda"]
     print(
         f"  P1 Panda (target ≤ {TARGET_P1}): kernel entry point {ratio(panda['kernel'], panda['pin']):.2f}; "
-        f"full public call {ratio(panda['full'], panda['pin']):.2f}"
+        f"full public call {ratio(panda['full'], panda['pin']):.2f}; its batch form for N = 1 "
+        f"{ratio(panda['batch1'], panda['full']):.2f} × the single call"
     )
 
     print()

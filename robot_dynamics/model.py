@@ -39,7 +39,7 @@ from robot_dynamics.parts import (
     inertia_tensor,
 )
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
-from robot_dynamics.states import checked, ready1, ready3
+from robot_dynamics.states import checked, ready1
 
 Vector = NDArray[np.float64]
 Method = Literal["fast", "explicit"]
@@ -374,14 +374,14 @@ class RobotModel:
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw + τ_drive, for one state (n,) or a batch (N, n)."""
         if method == "fast":
-            if not ready3(q, qd, qdd):
-                q, qd, qdd = self._states(q, qd, qdd, finite=False)
-            try:  # the compiled kernel checks shapes and finiteness itself, so the good path pays for it once
-                out = self._terms(self._kernel, q, qd, qdd)  # type: ignore[arg-type]
+            try:  # the compiled kernel checks types, shapes and finiteness itself: the good path pays for them once
+                return Terms.of_block(self._terms(self._kernel, q, qd, qdd))  # type: ignore[arg-type]
+            except TypeError:  # not C-contiguous float64 arrays: converted, then the same call
+                converted = self._states(q, qd, qdd, finite=False)
             except StateError:
                 self._states(q, qd, qdd)  # names the offending array
                 raise
-            return Terms(out[0], out[1], out[2], out[3], out[4], out[5], out[6])
+            return self._fast_terms(*converted)
         if method != "explicit":
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
         # The reference: the lecture's sums, numpy's friction, drives and Jᵀw from the Jacobian, added up in Terms.
@@ -394,6 +394,13 @@ class RobotModel:
         external = self._jacobian_external_term(q) if self._wrench.active else np.zeros(q.shape)
         drive = self._drives.torque(qd, qdd, self._friction.smoothing) if self._drives.active else None
         return Terms(inertia, coriolis, gravity, friction, external, drive)
+
+    def _fast_terms(self, q: Vector, qd: Vector, qdd: Vector) -> Terms:
+        try:
+            return Terms.of_block(self._terms(self._kernel, q, qd, qdd))
+        except StateError:
+            self._states(q, qd, qdd)  # names the offending array
+            raise
 
     def mass_matrix(self, q: ArrayLike, *, method: Method = "fast", armature: bool = False) -> Matrix:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations; `armature`: D + diag(armature + G² J_m), the

@@ -28,32 +28,41 @@ def checked(dof: int, *arrays: ArrayLike, finite: bool = True) -> list[NDArray[n
 
 
 _F64 = np.dtype(np.float64)
+_ONE = (8,)  # the strides of a C-contiguous float64 vector
 
 
 def ready1(q: object) -> bool:
     """True when q can go to the kernels as it is: a C-contiguous float64 ndarray of 1 or 2 dimensions.
 
-    The kernels check the shape against the chain; what numba would otherwise compile a new version for is
-    checked here (the dtype test is by identity: an equal dtype that is another object only takes the slow path).
+    The kernels check the shapes against the chain; what numba would otherwise compile a new version for is
+    checked here, from the strides first (an ndarray's `flags` is an object made on every access). The dtype test
+    is by identity: an equal dtype that is another object only takes the slow path.
     """
-    return type(q) is np.ndarray and q.dtype is _F64 and (q.ndim == 1 or q.ndim == 2) and q.flags.c_contiguous
+    return type(q) is np.ndarray and q.dtype is _F64 and _c_layout(q)
 
 
 def ready3(q: object, qd: object, qdd: object) -> bool:
-    """`ready1` for all three, and one shape for all three."""
-    return (
+    """`ready1` for all three, and one layout for all three (the kernels compare their shapes)."""
+    if not (
         type(q) is np.ndarray
         and type(qd) is np.ndarray
         and type(qdd) is np.ndarray
         and q.dtype is _F64
         and qd.dtype is _F64
         and qdd.dtype is _F64
-        and (q.ndim == 1 or q.ndim == 2)
-        and q.shape == qd.shape == qdd.shape
-        and q.flags.c_contiguous
-        and qd.flags.c_contiguous
-        and qdd.flags.c_contiguous
-    )
+    ):
+        return False
+    if q.strides == qd.strides == qdd.strides == _ONE:
+        return True
+    return _c_layout(q) and _c_layout(qd) and _c_layout(qdd)
+
+
+def _c_layout(q: np.ndarray) -> bool:
+    """1 or 2 dimensions, C-contiguous: the plain strides, else (an empty batch, a dimension of 1) the flags."""
+    s = q.strides
+    if s == _ONE or (len(s) == 2 and s[1] == 8 and s[0] == 8 * q.shape[1]):
+        return True
+    return (q.ndim == 1 or q.ndim == 2) and q.flags.c_contiguous
 
 
 __all__ = ["checked", "ready1", "ready3"]

@@ -354,10 +354,12 @@ def test_a_non_unit_axis_is_refused():
         fast.Kernel.of(chain)
 
 
-def test_import_compiles_nothing_and_needs_no_pinocchio():
+def test_import_loads_only_the_single_thread_terms_kernel_and_needs_no_pinocchio():
+    """The terms' single-thread kernel exists for its two layouts only; every other kernel waits for its first call."""
     code = (
         "import sys, robot_dynamics.dynamics.fast, robot_dynamics.dynamics.kernels as k; "
-        "assert not k.inverse_dynamics.signatures and not k.inverse_dynamics_parallel.signatures; "
+        "assert len(k.inverse_dynamics.signatures) == 2 and not k.inverse_dynamics_parallel.signatures; "
+        "assert not k.mass_matrix.signatures and not k.tree_inverse_dynamics.signatures; "
         "assert 'pinocchio' not in sys.modules; print('ok')"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -136,7 +136,8 @@ def test_fields_of_each_output(arm):
     assert fields(by["effort_commands"], ev)["data"] is ev.command
     f = fields(by["torques"], ev)
     assert f["position"] is ev.position and f["velocity"] is ev.velocity and f["effort"] is ev.command
-    assert fields(by["coriolis"], ev) == {"effort": ev.terms.coriolis}
+    coriolis = fields(by["coriolis"], ev)
+    assert list(coriolis) == ["effort"] and coriolis["effort"].tolist() == ev.terms.coriolis.tolist()
     t = ev.terms
     rows = [t.inertia, t.coriolis, t.gravity, t.friction, t.external, t.drive, t.total, ev.command]
     assert fields(by["terms"], ev)["effort"].tolist() == np.concatenate(rows).tolist()

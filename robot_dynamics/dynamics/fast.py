@@ -27,8 +27,10 @@ Structure used for speed (none of it changes the numbers beyond rounding):
   same passes, gathered from and projected back onto the independent joints in the same compiled call
   (docs/model.md#mimic-joints). A plain chain never takes that route.
 
-The functions here take C-contiguous float64 arrays (RobotModel's checks make them so). Importing this module
-compiles nothing: the first call compiles, and `cache=True` keeps the machine code on disk for later processes.
+The functions here take C-contiguous float64 arrays (RobotModel's checks make them so); the terms' entry points
+raise TypeError for anything else, and RobotModel then converts and calls again. `cache=True` keeps the machine
+code on disk for later processes: importing this module loads the terms' single-thread kernel (compiled for its
+two argument layouts only), and every other kernel loads at its first call.
 """
 
 from __future__ import annotations
@@ -45,9 +47,12 @@ from robot_dynamics.dynamics import kernels
 from robot_dynamics.dynamics.kernels import LINK_COLUMNS, ROWS, WORK_COLUMNS, load_size
 from robot_dynamics.dynamics.tables import chain_tables, tree_tables
 from robot_dynamics.errors import ModelError, StateError
+from robot_dynamics.states import ready3
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
+
+NOT_READY = "q, qd and qdd must be C-contiguous float64 arrays of shape (n,) or (N, n)"
 
 # Below this many samples the thread pool's start-up costs more than the second core gives back.
 _PARALLEL_MIN_SAMPLES = 64
@@ -142,27 +147,33 @@ class TreeKernel:
 def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
     """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n).
 
-    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block is made
-    zero-filled, so that the kernels need not write the rows of loads the chain does not have.
+    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block for a batch is
+    made zero-filled, so that the kernels need not write the rows of loads the chain does not have.
     """
-    zeroed = out is None
-    if q.ndim == 1:
-        if out is None:
-            out = np.zeros((ROWS, kernel.dof))
-        else:
-            _check_out(out)
-        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, zeroed)
+    if out is None and getattr(q, "ndim", 0) == 1:  # one state: the public call's path, kept short
+        out = np.empty((ROWS, kernel.dof))  # a small block: writing its zero rows costs less than zero-filling
+        try:
+            kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, False)
+        except TypeError:  # no compiled version for these argument types (the kernel is made for two)
+            raise TypeError(NOT_READY) from None
         return out
-    if q.ndim != 2:
-        raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
-    out = np.zeros((ROWS, q.shape[0], kernel.dof)) if out is None else _check_out(out)
-    if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
+    zeroed = out is None
+    if out is None:  # for anything but (N, n) arrays of states, the kernel refuses the call below
+        out = np.zeros((ROWS, len(q), kernel.dof))
+    else:
+        _check_out(out)
+    if out.ndim == 3 and out.shape[1] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
+        if not ready3(q, qd, qdd):  # the parallel kernel compiles on demand: only for the layout it is made for
+            raise TypeError(NOT_READY)
         with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
             kernels.inverse_dynamics_parallel(
                 kernel.links, kernel.loads, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0]), zeroed
             )
-    else:
+        return out
+    try:
         kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, zeroed)
+    except TypeError:  # no compiled version for these argument types (the kernel is made for two)
+        raise TypeError(NOT_READY) from None
     return out
 
 
@@ -199,6 +210,8 @@ def tip_pose(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
 def tree_inverse_dynamics(kernel: TreeKernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
     """`inverse_dynamics` for a tree: the same rows, of the independent joints, τ = Gᵀ τ_full."""
     k = kernel
+    if not ready3(q, qd, qdd):
+        raise TypeError(NOT_READY)
     if q.ndim == 1:
         out = np.zeros((ROWS, k.dof)) if out is None else _check_out(out)
         kernels.tree_inverse_dynamics(*k.tables(), k.work[0], k.states[0], k.partial[0], q, qd, qdd, out)

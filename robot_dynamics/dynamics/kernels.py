@@ -13,7 +13,7 @@ changes to the function's own file, so a helper or a constant in another module 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
 
 from robot_dynamics.errors import StateError
 from robot_dynamics.spatial import REVOLUTE
@@ -441,7 +441,18 @@ def _samples_into(links, loads, q, qd, qdd, out, work, start, stop, zeroed):
         _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
 
 
-@njit(cache=True)
+_C1, _C2, _C3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+
+
+# Compiled for C-contiguous float64 states only, (n,) or (N, n): any other argument is a TypeError at the call, so
+# the caller's fast path needs no checks of its own and an odd array never starts a compilation.
+@njit(
+    [
+        types.void(_C2, _C1, _C2, _C1, _C1, _C1, _C2, types.boolean),
+        types.void(_C2, _C1, _C2, _C2, _C2, _C2, _C3, types.boolean),
+    ],
+    cache=True,
+)
 def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
     """out (7, n) ← the terms of one state (n,), or out (7, N, n) ← those of N states (N, n), one thread."""
     _check_states(links.shape[0], q, qd, qdd, out)
