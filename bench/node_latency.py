@@ -104,8 +104,8 @@ def expected_outputs(kind: str, count: int, rate: float) -> dict[bytes, int]:
         return {q[k].tobytes(): k for k in range(count)}
     from robot_dynamics.cdr.decode import JointStateValues
     from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+    from robot_dynamics.ros.config import configure
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure
 
     config = configure(node_parameters())
     pipeline = FeedforwardPipeline(

@@ -33,7 +33,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from robot_dynamics.bags.bagfile import BagWriter  # noqa: E402
-from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process, read_and_decode  # noqa: E402
+from robot_dynamics.bags.node_setup import NodeOptions  # noqa: E402
+from robot_dynamics.bags.process import ProcessOptions, process  # noqa: E402
+from robot_dynamics.bags.reading import read_and_decode  # noqa: E402
 from robot_dynamics.cdr.encode import jointstates  # noqa: E402
 from robot_dynamics.trajectory import SineTrajectory  # noqa: E402
 

@@ -115,8 +115,8 @@ def expected_table(count: int, params: Path) -> dict[bytes, int]:
     """τ's bytes of input k (k < count) → k, computed as the node with `params` computes it."""
     from robot_dynamics.cdr.decode import JointStateValues
     from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+    from robot_dynamics.ros.config import configure
     from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure
     from robot_dynamics.ros.params_file import read_params_file
 
     config = configure(read_params_file(params, "/inverse_dynamics"))

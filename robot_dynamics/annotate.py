@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from robot_dynamics.bags.process import NodeOptions, fully_qualified, node_pipeline
+    from robot_dynamics.bags.node_setup import NodeOptions, fully_qualified, node_pipeline
     from robot_dynamics.files import writable_path
 
     path = Path(args.trajectory)

@@ -89,7 +89,7 @@ def run_child(request: dict) -> int:
             print(f"loaded: {load_model(request['path']).describe()}")
             return 0
         if tool == "params":
-            from robot_dynamics.bags.process import NodeOptions, node_setup
+            from robot_dynamics.bags.node_setup import NodeOptions, node_setup
 
             setup = node_setup(NodeOptions(params=Path(request["path"])))
             print(f"loaded: {setup.pipeline.model.describe()}")

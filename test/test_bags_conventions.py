@@ -29,7 +29,8 @@ from bagutil import (
 
 from robot_dynamics import load_model
 from robot_dynamics.bags.bagfile import BagReader
-from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process
+from robot_dynamics.bags.node_setup import NodeOptions
+from robot_dynamics.bags.process import ProcessOptions, process
 from robot_dynamics.bags.reading import batches
 from robot_dynamics.bags.sinks import Progress
 from robot_dynamics.cli import main

@@ -38,7 +38,8 @@ from bagutil import (
 
 from robot_dynamics import load_model
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
-from robot_dynamics.bags.process import NodeOptions, ProcessOptions, process
+from robot_dynamics.bags.node_setup import NodeOptions
+from robot_dynamics.bags.process import ProcessOptions, process
 from robot_dynamics.cdr.encode import Encoded, float64_multiarrays, jointstates, stamp_column
 from robot_dynamics.cli import main
 
@@ -142,7 +143,7 @@ def test_process_equals_the_core_batch_form_for_the_two_link_arm(tmp_path, stora
 def _reference_pipeline(model_path: str, tip: str | None, joints: list[str], runtime: dict):
     """The node's pipeline built directly (not through `process`)."""
     from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
-    from robot_dynamics.ros.parameters import configure
+    from robot_dynamics.ros.config import configure
 
     model = load_model(model_path, tip_link=tip) if tip else load_model(model_path)
     config = configure(runtime)
@@ -459,7 +460,7 @@ def test_a_second_ctrl_c_leaves_a_finished_bag_or_none(tmp_path, long_bag):
 
 
 def test_output_topics_are_resolved_for_the_node_name(tmp_path, capsys):
-    from robot_dynamics.bags.process import resolve_topic
+    from robot_dynamics.bags.node_setup import resolve_topic
 
     assert resolve_topic("effort_commands", "/arm/inverse_dynamics") == "/arm/effort_commands"
     assert resolve_topic("~/gravity", "inverse_dynamics") == "/inverse_dynamics/gravity"

@@ -12,10 +12,12 @@ from robot_dynamics.cdr.decode import JointStateValues, decode_jointstates
 from robot_dynamics.cdr.encode import jointstates, stamp_column
 from robot_dynamics.feedforward.checks import Reason, Rejection, Tally
 from robot_dynamics.feedforward.outputs import TERMS
-from robot_dynamics.feedforward.pipeline import FeedforwardPipeline, PipelineSettings
+from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+from robot_dynamics.feedforward.settings import PipelineSettings
 from robot_dynamics.feedforward.timeout import NS, Transition, WatchdogState, check
 from robot_dynamics.feedforward.trajectory import annotate, points
-from robot_dynamics.ros.parameters import ConfigError, configure
+from robot_dynamics.ros.config import configure
+from robot_dynamics.ros.declaration import ConfigError
 from robot_dynamics.sources import default_model_path
 
 

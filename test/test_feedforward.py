@@ -31,7 +31,8 @@ from robot_dynamics.feedforward.checks import (
     quoted,
     too_old,
 )
-from robot_dynamics.feedforward.pipeline import FeedforwardPipeline, PipelineSettings
+from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+from robot_dynamics.feedforward.settings import PipelineSettings
 from robot_dynamics.ros.messages import deserialized_values, joint_state_from_arrays
 from robot_dynamics.ros.model_file import resolve_model_file
 from robot_dynamics.ros.processes import ament_prefixes

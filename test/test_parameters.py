@@ -1,5 +1,5 @@
-"""robot_dynamics.ros.parameters and ros.model_file without a node: the declarations, `configure` and its one-line
-errors, `Config`, applying it to a model, params files as rcl reads them, and where the model file is.
+"""robot_dynamics.ros.parameters, ros.config and ros.model_file without a node: the declarations, `configure` and
+its one-line errors, `Config`, applying it to a model, params files as rcl reads them, and where the model file is.
 (test_ros_node.py declares the same parameters on a running node, and checks its refusals over DDS.)"""
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ import pytest
 
 from robot_dynamics import load_model
 from robot_dynamics.feedforward.acceleration import AccelerationSource
-from robot_dynamics.feedforward.pipeline import PipelineSettings
+from robot_dynamics.feedforward.settings import PipelineSettings
+from robot_dynamics.ros.config import configure
+from robot_dynamics.ros.declaration import ConfigError
 from robot_dynamics.ros.model_file import load_configured_model, resolve_model_file
-from robot_dynamics.ros.parameters import DECLARATIONS, RUNTIME, ConfigError, configure, help_text, unknown
+from robot_dynamics.ros.parameters import DECLARATIONS, RUNTIME, help_text, unknown
 from robot_dynamics.ros.params_file import offered_qos, read_params_file
 from robot_dynamics.ros.processes import ament_prefixes
 from robot_dynamics.sources import default_model_path

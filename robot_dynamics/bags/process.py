@@ -6,9 +6,9 @@ The output bag has the topics and types the node publishes (effort_commands, <no
 <node>/coriolis, <node>/gravity, and friction, external, mass_matrix when configured), each message stamped with
 its input's stamp and logged at its input's log time, so that a tool that reads a recording of the node reads
 this too. The node's configuration is given the way the node takes it — `--params` with the node's parameters
-file — and/or by the flags, which win (`ros.parameters.configure`, as the node); the model, the checks, q̈ and the
-clamping are the node's own pipeline (`FeedforwardPipeline.evaluate_batch`), so the numbers and the reasons for
-rejecting a message are the node's.
+file — and/or by the flags, which win (`bags.node_setup`: `ros.config.configure`, as the node); the model, the
+checks, q̈ and the clamping are the node's own pipeline (`FeedforwardPipeline.evaluate_batch`), so the numbers and
+the reasons for rejecting a message are the node's.
 
 Messages are read, decoded, evaluated and written a batch at a time, so memory stays flat on long bags and a
 Ctrl-C stops at a batch boundary: the output is then finished and holds what was done. A second Ctrl-C, an error,
@@ -30,8 +30,9 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter, qos_profile
-from robot_dynamics.bags.reading import BATCH_SIZE, batches, read_and_decode
+from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
+from robot_dynamics.bags.node_setup import NodeOptions, NodeSetup, OutputTopic, fully_qualified, node_setup
+from robot_dynamics.bags.reading import BATCH_SIZE, DEFAULT_TOPIC, batches
 from robot_dynamics.bags.residuals import Residuals, effort_is_not_acceleration, measured_effort
 from robot_dynamics.bags.signals import GracefulStop
 from robot_dynamics.bags.sinks import CsvSink, PlotData, Progress, StagedPath
@@ -39,144 +40,15 @@ from robot_dynamics.bags.trajectories import TrajectoryReport, TrajectoryWriter,
 from robot_dynamics.bags.trajectories import summary as trajectory_summary
 from robot_dynamics.cdr.decode import decode_jointstates
 from robot_dynamics.cdr.encode import stamp_column
-from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.checks import Tally
-from robot_dynamics.feedforward.outputs import JOINT_STATE, Encoder, Output
-from robot_dynamics.feedforward.pipeline import BatchEvaluation, FeedforwardPipeline
+from robot_dynamics.feedforward.evaluation import BatchEvaluation
+from robot_dynamics.feedforward.outputs import JOINT_STATE, Encoder
 from robot_dynamics.files import writable_path
 
-DEFAULT_TOPIC = "/joint_states"
-DEFAULT_NODE = "/inverse_dynamics"
 EXIT_INTERRUPTED = 130
 
-Rows = NDArray[np.uint8]
 
-
-# ------------------------------------------------------------------------------------------ the node's configuration
-@dataclass(frozen=True)
-class NodeOptions:
-    """How the node would be configured: its parameters file, and flags that override it (None: not given)."""
-
-    model: str | None = None
-    params: Path | None = None
-    base_link: str | None = None
-    tip_link: str | None = None
-    acceleration_source: str | None = None
-    cutoff_hz: float | None = None
-    mass_matrix: bool | None = None
-    clamp: bool | None = None
-    command_terms: tuple[str, ...] | None = None
-    node: str = DEFAULT_NODE
-    strict_inertia: bool | None = None
-    drive_file: str | None = None
-
-    def overrides(self) -> dict[str, Any]:
-        """Parameter name → value for the flags that were given."""
-        out: dict[str, Any] = {}
-        if self.model is not None:
-            out.update(model_file=self.model, robot_description="")
-        for name, value in (
-            ("base_link", self.base_link),
-            ("tip_link", self.tip_link),
-            ("acceleration_source", self.acceleration_source),
-            ("differentiation.cutoff_frequency", self.cutoff_hz),
-            ("publish_mass_matrix", self.mass_matrix),
-            ("clamp_to_effort_limits", self.clamp),
-            ("command_terms", self.command_terms),
-            ("strict_inertia", self.strict_inertia),
-            ("drive_file", self.drive_file),
-        ):
-            if value is not None:
-                out[name] = value
-        return out
-
-
-@dataclass(frozen=True)
-class OutputTopic:
-    """One of the node's outputs as the node `node` would publish it: the resolved name and its offered QoS."""
-
-    name: str
-    output: Output
-    depth: int
-    reliability: str
-
-
-@dataclass(frozen=True)
-class NodeSetup:
-    """The node's pipeline as the parameters make it, its output topics, and notes for the user."""
-
-    pipeline: FeedforwardPipeline
-    topics: tuple[OutputTopic, ...]
-    publish_mass_matrix: bool
-    notes: tuple[str, ...] = ()
-    parameters: dict[str, Any] = field(default_factory=dict)  # as given (for the QoS of further outputs)
-    warnings: tuple[str, ...] = ()  # the model's, as the node logs them at start-up
-
-    def qos(self, topic: str) -> Any:
-        """The offered QoS of the node's publisher on `topic` (resolved), for the bag's metadata."""
-        from robot_dynamics.ros.params_file import offered_qos
-
-        depth, reliability = offered_qos(self.parameters, topic)
-        return qos_profile(depth=depth, reliability=reliability)
-
-
-def node_setup(options: NodeOptions) -> NodeSetup:
-    """The model, the pipeline and the outputs exactly as the node makes them at start-up (ros.parameters)."""
-    from robot_dynamics.ros.params_file import offered_qos
-
-    config, pipeline, given, notes = node_pipeline(options)
-    topics = []
-    for output in pipeline.outputs(config.publish_mass_matrix, live=False):
-        name = resolve_topic(output.topic, options.node)
-        topics.append(OutputTopic(name, output, *offered_qos(given, name)))
-    return NodeSetup(
-        pipeline, tuple(topics), config.publish_mass_matrix, tuple(notes), dict(given), pipeline.model.warnings
-    )
-
-
-def node_pipeline(options: NodeOptions) -> tuple[Any, FeedforwardPipeline, dict[str, Any], list[str]]:
-    """(config, pipeline, the parameters as given, notes): the node's configuration and pipeline from a params
-    file and flags, as the node makes them at start-up (no rclpy: `annotate` uses it too)."""
-    from robot_dynamics.ros.model_file import load_configured_model
-    from robot_dynamics.ros.parameters import configure, ignored_offline, unknown
-    from robot_dynamics.ros.params_file import read_params_file
-
-    given: dict[str, Any] = {}
-    notes = []
-    if options.params is not None:
-        given = read_params_file(options.params, options.node)
-        strays = unknown(given)  # as the node says: a typo in a params file would otherwise be silently ignored
-        if strays:
-            notes.append(f"unknown parameter(s) ignored: {', '.join(strays)}")
-    given.update(options.overrides())
-    config = configure(given)
-    if config.model_from_topic:
-        raise ModelError("no model: give --model FILE, or model_file / robot_description in the --params file")
-    loaded = load_configured_model(config)
-    model = config.applied_to(loaded)
-    try:
-        pipeline = FeedforwardPipeline(model, config.joints or (), config.settings())
-    except ValueError as exc:
-        raise ModelError(f"parameter {exc}") from None
-    notes += ignored_offline(config)
-    return config, pipeline, given, notes
-
-
-def fully_qualified(node: str) -> str:
-    """'/inverse_dynamics' for 'inverse_dynamics' (a node in the root namespace), '/ns/name' as it is."""
-    return "/" + node.strip("/")
-
-
-def resolve_topic(name: str, node: str) -> str:
-    """A node-relative topic name as rcl resolves it for the node `node` (fully qualified): rclpy's expansion."""
-    from rclpy.expand_topic_name import expand_topic_name
-
-    namespace, _, node_name = fully_qualified(node).rpartition("/")
-    return expand_topic_name(name, node_name, namespace or "/")
-
-
-# ---------------------------------------------------------------------------------------------- the command
 @dataclass(frozen=True)
 class ProcessOptions:
     bag: Path
@@ -319,12 +191,7 @@ def process(options: ProcessOptions, node: NodeOptions, *, stream: IO[str] | Non
                 if writer.bulk == "per-message":
                     print(f"note: {slow_path_reason()}", file=sys.stderr)
                 connections_out = (
-                    [
-                        writer.add_topic(
-                            t.name, t.output.msgtype, qos=[qos_profile(depth=t.depth, reliability=t.reliability)]
-                        )
-                        for t in setup.topics
-                    ]
+                    [writer.add_topic(t.name, t.output.msgtype, qos=[setup.qos(t.name)]) for t in setup.topics]
                     if total
                     else []
                 )
@@ -434,18 +301,3 @@ def run(args: Any) -> int:
     )
     report = process(options, node)
     return EXIT_INTERRUPTED if report.interrupted else 0
-
-
-__all__ = [
-    "NodeOptions",
-    "NodeSetup",
-    "OutputTopic",
-    "ProcessOptions",
-    "Report",
-    "batches",
-    "node_setup",
-    "process",
-    "read_and_decode",
-    "resolve_topic",
-    "run",
-]

@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_dynamics.cdr.decode import DecodedBatch
-from robot_dynamics.feedforward.pipeline import BatchEvaluation, FeedforwardPipeline
+from robot_dynamics.feedforward.evaluation import BatchEvaluation
+from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 
 Matrix = NDArray[np.float64]
 MISMATCH = 0.5  # effort vs differentiated q̈: RMS difference above this fraction of the latter's RMS …

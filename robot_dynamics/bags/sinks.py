@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_dynamics.bags.bagfile import BagError
-from robot_dynamics.feedforward.pipeline import BatchEvaluation
+from robot_dynamics.feedforward.evaluation import BatchEvaluation
 from robot_dynamics.files import writable_path
 from robot_dynamics.model import Terms
 

@@ -3,6 +3,7 @@
 - `checks`: names matched to the model's joints, lengths, finite numbers, age; `Reason` and `Rejection`;
 - `acceleration`: where q̈ comes from (the message, differentiation, zero), for 1 or N inputs;
 - `pipeline`: checks → q̈ → the model's terms → output order → clamping (`evaluate_one`, `evaluate_batch`);
+- `settings`: `PipelineSettings`, what runtime parameters change; `evaluation`: `Evaluation`, `BatchEvaluation`;
 - `outputs`: the one table of outputs (topic, type, content, when) and their encoding;
 - `choices`: the names parameters choose from (acceleration sources, terms), free of numpy;
 - `trajectory`: a JointTrajectory's points through the pipeline, every point's effort filled in;

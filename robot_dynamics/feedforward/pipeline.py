@@ -7,14 +7,13 @@
 `evaluate_batch` is the bag tools' (a decoded batch at once, the layout checks once per layout, the numbers
 vectorised). Both go through the same checks, the same differentiator, the same model call and the same clamp, so a
 bag processed offline gives the node's numbers bit for bit and rejects the same messages for the same reasons.
-Nothing here imports ROS.
+Nothing here imports ROS. The settings are `feedforward.settings`, the results `feedforward.evaluation`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,87 +37,10 @@ from robot_dynamics.feedforward.checks import (
     too_old,
     undecodable,
 )
+from robot_dynamics.feedforward.evaluation import BatchEvaluation, Evaluation, Index, Vector
 from robot_dynamics.feedforward.outputs import TERMS, Output, published
+from robot_dynamics.feedforward.settings import PipelineSettings
 from robot_dynamics.model import RobotModel, Terms
-
-Vector = NDArray[np.float64]
-Index = NDArray[np.int64]
-
-
-@dataclass(frozen=True)
-class PipelineSettings:
-    """The per-input behaviour that runtime parameters change."""
-
-    acceleration_source: AccelerationSource = AccelerationSource.MESSAGE
-    cutoff_hz: float = 50.0
-    clamp_to_effort_limits: bool = True
-    max_input_age: float = 0.0  # s; 0 = no limit (the node's clock: not applied offline)
-    max_input_delay: float = 0.0  # s beyond the quickest inputs' delay; 0 = no limit (not applied offline)
-    command_terms: tuple[str, ...] = TERMS  # the terms summed into the command, in TERMS order
-
-    @property
-    def all_terms(self) -> bool:
-        return set(self.command_terms) == set(TERMS)
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """What one accepted input's outputs need, arrays in the output (`joints`) order."""
-
-    stamp_ns: int
-    frame_id: str
-    position: Vector
-    velocity: Vector
-    acceleration: Vector
-    command: Vector  # τ as commanded: the command_terms' sum, clamped to the effort limits when clamping is on
-    terms: Terms  # unclamped
-    clamped: NDArray[np.bool_]  # which joints the clamp changed
-    q_model: Vector  # q in the model's order (for the mass matrix)
-
-
-@dataclass(frozen=True)
-class BatchEvaluation:
-    """The accepted inputs of a batch in input order: `Evaluation`'s arrays with a row per input."""
-
-    index: Index  # each accepted input's position in the batch
-    layout: Index  # each accepted input's group (one frame_id per group)
-    frame_ids: list[str]  # per group
-    stamp_ns: NDArray[np.int64]
-    position: Vector
-    velocity: Vector
-    acceleration: Vector
-    command: Vector
-    terms: Terms
-    clamped: NDArray[np.bool_]
-    mass_matrix: NDArray[np.float64] | None  # (M, n, n) in the output order, when asked for
-
-    @property
-    def count(self) -> int:
-        return len(self.index)
-
-    def runs(self) -> list[BatchEvaluation]:
-        """Consecutive rows that share a frame_id (their output messages have one layout), as batches."""
-        if not self.count:
-            return []
-        edges = np.flatnonzero(np.diff(self.layout)) + 1
-        bounds = [0, *edges.tolist(), self.count]
-        return [self.rows(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:])]
-
-    def rows(self, rows: slice) -> BatchEvaluation:
-        terms = self.terms.rows(rows)
-        return replace(
-            self,
-            index=self.index[rows],
-            layout=self.layout[rows],
-            stamp_ns=self.stamp_ns[rows],
-            position=self.position[rows],
-            velocity=self.velocity[rows],
-            acceleration=self.acceleration[rows],
-            command=self.command[rows],
-            terms=terms,
-            clamped=self.clamped[rows],
-            mass_matrix=None if self.mass_matrix is None else self.mass_matrix[rows],
-        )
 
 
 class FeedforwardPipeline:

@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_dynamics.feedforward.checks import NON_FINITE_RESULT, Reason, Rejection, Tally, non_finite
-from robot_dynamics.feedforward.pipeline import BatchEvaluation, FeedforwardPipeline
+from robot_dynamics.feedforward.evaluation import BatchEvaluation
+from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 
 Matrix = NDArray[np.float64]
 FIELDS = ("positions", "velocities", "accelerations")

@@ -1,7 +1,9 @@
 """The ROS 2 adapters of robot_dynamics: thin wiring around the ROS-free feedforward pipeline.
 
 - `node`: `InverseDynamicsNode` and `main()` (the `inverse_dynamics_node` executable);
-- `parameters`: every parameter declared once, `configure(values)` (shared with `robot-dynamics process`);
+- `parameters`: every parameter declared once (the table, its names, the --help text); `declaration`: one
+  parameter's declaration and check, `ConfigError`; `config`: `configure(values)` → `Config`, and `declare` on a
+  node (shared with `robot-dynamics process`); `params_file`: params files as rcl reads them, for `process`;
 - `model_file`: where the model comes from (model_file, robot_description), package:// URIs;
 - `messages`: rclpy message adapters (message classes, rclpy's deserializer as a reference, JointState ↔ arrays);
 - `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray;

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from robot_dynamics.errors import ModelError, ModelWarning
 from robot_dynamics.model import RobotModel
-from robot_dynamics.ros.parameters import Config, ConfigError
+from robot_dynamics.ros.config import Config
+from robot_dynamics.ros.declaration import ConfigError
 from robot_dynamics.sources import load_model
 from robot_dynamics.sources.checks import short_name
 

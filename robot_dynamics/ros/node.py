@@ -38,6 +38,7 @@ from std_msgs.msg import String
 from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.acceleration import Differentiator
 from robot_dynamics.feedforward.checks import Reason, Rejection
+from robot_dynamics.feedforward.evaluation import Evaluation
 from robot_dynamics.feedforward.outputs import (
     EFFORT_COMMANDS,
     INPUT_TOPIC,
@@ -45,21 +46,16 @@ from robot_dynamics.feedforward.outputs import (
     Encoder,
     Output,
 )
-from robot_dynamics.feedforward.pipeline import Evaluation, FeedforwardPipeline
+from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 from robot_dynamics.model import RobotModel
+from robot_dynamics.ros.config import configure, declare
+from robot_dynamics.ros.declaration import ConfigError
 from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, diagnostic_array
 from robot_dynamics.ros.executable import EXECUTABLE
 from robot_dynamics.ros.executable import parser as executable_parser
 from robot_dynamics.ros.messages import MESSAGE_CLASSES, rcl_message
 from robot_dynamics.ros.model_file import load_configured_model
-from robot_dynamics.ros.parameters import (
-    DEFAULT_DEPTH,
-    RUNTIME,
-    ConfigError,
-    configure,
-    declare,
-    unknown,
-)
+from robot_dynamics.ros.parameters import DEFAULT_DEPTH, RUNTIME, unknown
 from robot_dynamics.ros.running import EXIT_CONFIG_ERROR, StopRequest, make_executor, shut_down, spin_until_stopped
 from robot_dynamics.ros.timeout import CommandTimeout
 from robot_dynamics.ros.trajectory import TrajectoryAnnotator

@@ -1,157 +1,25 @@
-"""The node's parameters, each declared once: name, type, default, range or choices, description, check.
+"""The node's parameters, each declared once (`DECLARATIONS`), and what comes straight from the table: the names
+(`BY_NAME`, `RUNTIME`, `unknown`), the `--help` text, and the QoS defaults.
 
-From `DECLARATIONS` come the node's declarations and descriptors, the `--help` text, the README's table, and
-`process`'s reading of a params file. `configure(values)` checks a complete set of values and returns a `Config`,
-read by path (`config.friction.viscous`, `config.differentiation.cutoff_frequency`); the node calls it at start-up
-and for every parameter change, `process` for the params file and its flags. QoS is the ROS 2 way: rclpy's
-`qos_overrides./<topic>.<publisher|subscription>.<policy>` parameters for the input and every output.
+From `DECLARATIONS` come the node's declarations and descriptors (`ros.config.declare`), the `--help` text, the
+README's table, and `process`'s reading of a params file; `ros.config.configure` checks a set of values against it.
+QoS is the ROS 2 way: rclpy's `qos_overrides./<topic>.<publisher|subscription>.<policy>` parameters for the input
+and every output.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.choices import TERMS, AccelerationSource
 from robot_dynamics.feedforward.timeout import TimeoutPolicy
-
-if TYPE_CHECKING:  # imported where used: the declarations (and the node's --help) load without numpy or numba
-    from robot_dynamics.feedforward.pipeline import PipelineSettings
-    from robot_dynamics.model import RobotModel
+from robot_dynamics.ros.declaration import Declaration
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."
+DEFAULT_DEPTH = 10  # every input and output: reliable, keep-last 10, volatile, unless qos_overrides say otherwise
 WRENCH_FRAMES = ("tip", "base")
 EXECUTORS = ("events", "single_threaded")
-_TYPE_WORDS = {
-    "string": "a string",
-    "bool": "a bool",
-    "integer": "an integer",
-    "double": "a double (e.g. 1.0)",
-    "double_array": "a list of numbers",
-    "string_array": "a list of strings",
-}
-
-
-class ConfigError(ModelError):
-    """A start-up problem with the model or a parameter: one line, and exit code 2."""
-
-
-@dataclass(frozen=True)
-class Declaration:
-    """One parameter. `default` None: not set (the node declares it uninitialised)."""
-
-    name: str
-    type: str  # string | bool | integer | double | double_array | string_array
-    default: Any
-    description: str
-    runtime: bool = False  # changeable while the node runs; otherwise read-only
-    range: tuple[float, float] | None = None
-    choices: tuple[str, ...] = ()
-    length: int | None = None  # exact number of values of a double_array
-    per_joint: bool = False  # 1 value for every joint, or one per joint (model order)
-    nonnegative: bool = False
-    members: tuple[str, ...] = ()  # a string_array's allowed items: at least one, each at most once
-    offline: str = ""  # why `process` cannot apply it (it says so when the parameter is set); "" = it applies
-    nonzero: bool = False
-
-    @property
-    def constraints(self) -> str:
-        """The constraints in words, for the descriptor and the README."""
-        parts = []
-        if self.choices:
-            parts.append(" | ".join(self.choices))
-        if self.members:
-            parts.append(f"one or more of {', '.join(self.members)}")
-        if self.length is not None:
-            parts.append(f"{self.length} numbers")
-        if self.per_joint:
-            parts.append("1 or n numbers (model order)")
-        if self.nonnegative:
-            parts.append("≥ 0")
-        if self.nonzero:
-            parts.append("≠ 0")
-        if self.range is not None:
-            parts.append(f"{self.range[0]:g} … {self.range[1]:g}")
-        return ", ".join(parts)
-
-    def check(self, value: Any) -> Any:
-        """The value, normalised (arrays as tuples); ConfigError naming the parameter if it does not fit."""
-        if value is None:
-            if self.default is None:
-                return None
-            raise ConfigError(f"parameter {self.name} must be set")
-        value = _typed(self, value)
-        if self.choices and value not in self.choices:
-            raise ConfigError(f"parameter {self.name} must be one of {', '.join(self.choices)}; got {value!r}")
-        if self.range is not None and not self.range[0] <= value <= self.range[1]:
-            raise ConfigError(
-                f"parameter {self.name} must be within {self.range[0]:g} … {self.range[1]:g}; got {value!r}"
-            )
-        if self.members:
-            _check_members(self, value)
-        if self.type == "double_array":
-            import numpy as np
-
-            v = np.asarray(value, dtype=float)
-            if self.length is not None and len(v) != self.length:
-                raise ConfigError(f"parameter {self.name} must be {self.length} numbers, got {len(v)}")
-            if self.per_joint and len(v) == 0:
-                raise ConfigError(f"parameter {self.name} must have at least one number")
-            if not np.isfinite(v).all():
-                raise ConfigError(f"parameter {self.name} must be finite, got {list(value)}")
-            if self.nonnegative and (v < 0).any():
-                raise ConfigError(f"parameter {self.name} must be ≥ 0, got {list(value)}")
-            if self.nonzero and (v == 0).any():
-                raise ConfigError(f"parameter {self.name} must not be 0, got {list(value)}")
-        return value
-
-
-def _check_members(d: Declaration, value: tuple[str, ...]) -> None:
-    unknown_items = [v for v in value if v not in d.members]
-    if unknown_items or not value or len(set(value)) != len(value):
-        what = (
-            f"unknown {', '.join(map(repr, unknown_items))}"
-            if unknown_items
-            else ("none given" if not value else "a name repeated")
-        )
-        raise ConfigError(
-            f"parameter {d.name} must list one or more of {', '.join(d.members)}, each once; got {list(value)} ({what})"
-        )
-
-
-def _typed(d: Declaration, value: Any) -> Any:
-    hint = " (ROS 2 parameters are strictly typed: write 1.0, not 1)" if d.type in ("double", "double_array") else ""
-    wrong = ConfigError(f"parameter {d.name} must be {_TYPE_WORDS[d.type]}, got {value!r}{hint}")
-    if d.type == "bool":
-        if not isinstance(value, bool):
-            raise wrong
-        return value
-    if d.type == "integer":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise wrong
-        return value
-    if d.type == "double":
-        if not isinstance(value, float):
-            raise wrong
-        return value
-    if d.type == "string":
-        if not isinstance(value, str):
-            raise wrong
-        return value
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise wrong
-    items = list(value)
-    if d.type == "string_array":
-        if not all(isinstance(x, str) for x in items):
-            raise wrong
-        return tuple(items)
-    if not all(isinstance(x, float) for x in items):  # rclpy's double arrays hold floats only
-        raise wrong
-    return tuple(float(x) for x in items)
-
 
 DECLARATIONS = (
     # where the model comes from, and the outputs' order (read-only)
@@ -422,143 +290,6 @@ BY_NAME = {d.name: d for d in DECLARATIONS}
 RUNTIME = frozenset(d.name for d in DECLARATIONS if d.runtime)
 
 
-class Config:
-    """Checked parameter values, read by path: `config.payload.mass` is the parameter payload.mass."""
-
-    __slots__ = ("values", "_prefix")
-
-    def __init__(self, values: Mapping[str, Any], prefix: str = "") -> None:
-        self.values = values
-        self._prefix = prefix
-
-    def __getattr__(self, attr: str) -> Any:
-        name = self._prefix + attr
-        if name in self.values:
-            return self.values[name]
-        if any(key.startswith(name + ".") for key in self.values):
-            return Config(self.values, name + ".")
-        raise AttributeError(f"no parameter {name}")
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Config) and other.values == self.values and other._prefix == self._prefix
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def with_changes(self, changes: Mapping[str, Any]) -> Config:
-        """A new Config with some values changed, checked as a whole."""
-        return configure({**self.values, **changes})
-
-    @property
-    def model_from_topic(self) -> bool:
-        return not self.robot_description and not self.model_file
-
-    def settings(self) -> PipelineSettings:
-        from robot_dynamics.feedforward.pipeline import PipelineSettings
-
-        return PipelineSettings(
-            acceleration_source=AccelerationSource(self.acceleration_source),
-            cutoff_hz=self.differentiation.cutoff_frequency,
-            clamp_to_effort_limits=self.clamp_to_effort_limits,
-            max_input_age=self.max_input_age,
-            max_input_delay=self.max_input_delay,
-            command_terms=tuple(t for t in TERMS if t in self.command_terms),
-        )
-
-    def applied_to(self, model: RobotModel) -> RobotModel:
-        """The model with this gravity, payload, friction, drives and wrench; ConfigError (naming the parameter)
-        otherwise."""
-        try:
-            if self.gravity is not None:
-                model = model.with_gravity(self.gravity)
-            p, f, w = self.payload, self.friction, self.wrench
-            model = model.with_payload(p.mass, p.com, p.inertia)
-            per_joint = {
-                name: _per_joint(self.values[name], name, model.dof)
-                for name in ("friction.viscous", "friction.coulomb")
-            }
-            if f.from_urdf:
-                given = [name for name in per_joint if any(self.values[name])]
-                if given:
-                    raise ConfigError(
-                        f"parameter {given[0]} is set and so is friction.from_urdf: the URDF's "
-                        "<dynamics> is the friction then (leave friction.viscous and friction.coulomb "
-                        "at 0)"
-                    )
-                model = model.with_urdf_friction(f.smoothing)
-            else:
-                model = model.with_friction(*per_joint.values(), f.smoothing)
-            model = _with_drive_parameters(model, self.values)
-            return model.with_wrench(w.force, w.torque, w.frame)
-        except ConfigError:
-            raise
-        except (ModelError, ValueError) as exc:
-            text = str(exc)
-            raise ConfigError(text if text.startswith("parameter") else f"parameter {text}") from None
-
-
-def _per_joint(values: tuple[float, ...], name: str, dof: int) -> float | list[float]:
-    """A per-joint parameter's value for the model: one number for every joint, or one per joint."""
-    if len(values) not in (1, dof):
-        raise ConfigError(
-            f"parameter {name} must have 1 value or {dof} (one per joint, model order), got {len(values)}"
-        )
-    return values[0] if len(values) == 1 else list(values)
-
-
-def _with_drive_parameters(model: RobotModel, values: Mapping[str, Any]) -> RobotModel:
-    """The model with the drive.* parameters that are set replacing those fields of its drives (the file's)."""
-    from robot_dynamics.drives import Drives, checked_drives
-
-    given = {key: values[f"drive.{key}"] for key in Drives.FIELDS if values.get(f"drive.{key}") is not None}
-    if not given:
-        return model
-    fields = {key: getattr(model.drives, key) for key in Drives.FIELDS}
-    fields.update({key: _per_joint(value, f"drive.{key}", model.dof) for key, value in given.items()})
-    return model.with_drives(
-        checked_drives(model.dof, *(fields[key] for key in Drives.FIELDS), joint_names=model.joint_names)
-    )
-
-
-def configure(values: Mapping[str, Any]) -> Config:
-    """Every declared parameter's value (a missing one takes its default), checked; ConfigError names the first
-    that does not fit. Names that are not declared are left out (see `unknown`)."""
-    checked = {d.name: d.check(values.get(d.name, d.default)) for d in DECLARATIONS}
-    if checked["robot_description"] and checked["model_file"]:
-        raise ConfigError("parameters robot_description and model_file are both set: set one of them")
-    return Config(checked)
-
-
-def declare(node: Any) -> dict[str, Any]:
-    """Declare every parameter on an rclpy node (overrides from --params-file / -p apply) and return the values
-    (None: not set). rclpy checks types and ranges here; its refusal becomes the same ConfigError `configure` gives."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-    from rclpy.exceptions import ParameterException, ParameterUninitializedException
-    from rclpy.parameter import Parameter
-
-    values = {}
-    overrides = getattr(node, "_parameter_overrides", {})
-    for d in DECLARATIONS:
-        descriptor = ParameterDescriptor(
-            description=d.description, read_only=not d.runtime, additional_constraints=d.constraints
-        )
-        if d.range is not None and d.type == "double":
-            descriptor.floating_point_range = [FloatingPointRange(from_value=d.range[0], to_value=d.range[1], step=0.0)]
-        if d.range is not None and d.type == "integer":
-            descriptor.integer_range = [IntegerRange(from_value=d.range[0], to_value=d.range[1], step=1)]
-        default = getattr(Parameter.Type, d.type.upper()) if d.default is None else d.default
-        try:
-            node.declare_parameter(d.name, list(default) if isinstance(default, tuple) else default, descriptor)
-        except ParameterException as exc:
-            given = overrides[d.name].value if d.name in overrides else None
-            d.check(given)  # raises our ConfigError for the value rclpy refused
-            raise ConfigError(f"parameter {d.name}: {' '.join(str(exc).split())}") from None
-        try:
-            values[d.name] = node.get_parameter(d.name).value
-        except ParameterUninitializedException:
-            values[d.name] = None
-    return values
-
-
 def help_text() -> str:
     """Every parameter with its default and constraints, for `inverse_dynamics_node --help`."""
     lines = []
@@ -571,18 +302,6 @@ def help_text() -> str:
     return "\n".join(lines)
 
 
-def ignored_offline(config: Config) -> list[str]:
-    """A note for each parameter set away from its default that `process` cannot apply, and why."""
-    return [
-        f"{d.name} is ignored offline: {d.offline}"
-        for d in DECLARATIONS
-        if d.offline and config.values[d.name] != d.default
-    ]
-
-
 def unknown(names: Any) -> list[str]:
     """Given names that no declaration, rclpy itself or a QoS override accounts for (a typo in a params file)."""
     return sorted(n for n in names if n not in BY_NAME and n not in ROS_OWN and not n.startswith(QOS_PREFIX))
-
-
-DEFAULT_DEPTH = 10  # every input and output: reliable, keep-last 10, volatile, unless qos_overrides say otherwise

@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.ros.parameters import BY_NAME, DEFAULT_DEPTH, QOS_PREFIX, ConfigError
+from robot_dynamics.ros.declaration import ConfigError
+from robot_dynamics.ros.parameters import BY_NAME, DEFAULT_DEPTH, QOS_PREFIX
 
 
 def read_params_file(path: Path, node: str) -> dict[str, Any]:
