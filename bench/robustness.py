@@ -16,7 +16,7 @@ node published the command.
 - fuzz: raw bytes on joint_states (random bytes; rclpy-serialized JointStates with odd names and lengths, NaN, Inf,
   1e308, truncated, bit-flipped, re-headed, extended), then a valid stream. Targets: nothing non-finite published,
   every input counted (received = sent = processed + rejected), every valid input answered, the node alive, and
-  no line on its stderr outside its own throttled logging, none longer than LONGEST_LINE characters.
+  no line on its stderr outside its own throttled logging, no warning longer than LONGEST_LINE characters.
 - flood: 1 kHz, then `--flood-rate` (10 kHz) for `--flood-seconds`, then 1 kHz again; the node with its default
   settings. Target: after the flood ends, the oldest input behind any command published is under 10 ms.
 - soak: `--minutes` at 1 kHz, reliable QoS with `--depth` on both sides. Targets: the node's RSS

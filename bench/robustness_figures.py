@@ -57,15 +57,20 @@ def harness_line(run: dict[str, Any], p: dict[str, Any], cpus: int) -> str:
     )
 
 
-def log_lines(log: str) -> tuple[int, int, int]:
-    """(lines, lines outside the node's own logging, longest line) of the node's output."""
+def log_lines(log: str) -> tuple[int, int, int, int]:
+    """(lines, lines outside the node's own logging, longest warning or error, longest line) of the node's output.
+
+    The warnings are what the inputs make the node say; the longest line is its start-up line (the model's file
+    path and description), which no input changes."""
     lines = log.splitlines()
-    outside = 0
+    outside = longest_warning = 0
     for line in lines:
         found = LOG_LINE.match(line)
         if found is None or not found.group(2).endswith("inverse_dynamics"):
             outside += 1
-    return len(lines), outside, max((len(line) for line in lines), default=0)
+        elif found.group(1) in ("WARN", "ERROR", "FATAL"):
+            longest_warning = max(longest_warning, len(line))
+    return len(lines), outside, longest_warning, max((len(line) for line in lines), default=0)
 
 
 def fuzz_figures(run: dict[str, Any], cpus: int) -> tuple[list[str], dict[str, bool]]:
@@ -74,14 +79,14 @@ def fuzz_figures(run: dict[str, Any], cpus: int) -> tuple[list[str], dict[str, b
     d = run["receiver"]["diagnostics"]
     received, processed, rejected = (int(d.get(k, -1)) for k in ("messages received", "messages processed", "rejected"))
     answered = len(set(run["residue"][run["residue"] >= 0].tolist()))
-    lines, outside, longest = log_lines(run["log"])
+    lines, outside, longest, longest_line = log_lines(run["log"])
     verdict = {
         "fuzz: nothing non-finite": run["receiver"]["non_finite"] == 0,
         "fuzz: every input counted": received == sent and processed + rejected == received,
         "fuzz: valid inputs answered": answered == valid["count"],
         "fuzz: node alive": run["alive"],
         "fuzz: no stderr outside the node's logging": outside == 0,
-        f"fuzz: log lines <= {LONGEST_LINE} characters": longest <= LONGEST_LINE,
+        f"fuzz: warning lines <= {LONGEST_LINE} characters": longest <= LONGEST_LINE,
     }
     out = [
         f"fuzz: {fuzz['count']} raw messages at {fuzz['rate']:.0f} Hz (reached {reached(fuzz):.0f} Hz), then "
@@ -90,8 +95,8 @@ def fuzz_figures(run: dict[str, Any], cpus: int) -> tuple[list[str], dict[str, b
         f"  node received {received} of {sent} sent; processed {processed} + rejected {rejected} = "
         f"{processed + rejected} (target: all received, all counted)",
         f"  valid inputs answered: {answered} of {valid['count']}; node alive: {'yes' if run['alive'] else 'NO'}",
-        f"  node output: {lines} lines, {outside} outside its own logging (target 0), longest {longest} characters "
-        f"(target <= {LONGEST_LINE})",
+        f"  node output: {lines} lines, {outside} outside its own logging (target 0); longest warning {longest} "
+        f"characters (target <= {LONGEST_LINE}), longest line {longest_line} (the start-up line)",
     ]
     out.append(harness_line(run, fuzz, cpus))
     return out, verdict
