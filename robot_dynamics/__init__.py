@@ -26,7 +26,7 @@ _WHERE = {
     "Joint": "robot_dynamics.model",
     "RigidBody": "robot_dynamics.model",
     "RobotModel": "robot_dynamics.model",
-    "Terms": "robot_dynamics.model",
+    "Terms": "robot_dynamics.terms",
     "Wrench": "robot_dynamics.model",
     "default_model_path": "robot_dynamics.sources",
     "load_model": "robot_dynamics.sources",
@@ -46,10 +46,10 @@ if TYPE_CHECKING:
     from robot_dynamics.model import Mimic as Mimic
     from robot_dynamics.model import RigidBody as RigidBody
     from robot_dynamics.model import RobotModel as RobotModel
-    from robot_dynamics.model import Terms as Terms
     from robot_dynamics.model import Wrench as Wrench
     from robot_dynamics.sources import default_model_path as default_model_path
     from robot_dynamics.sources import load_model as load_model
+    from robot_dynamics.terms import Terms as Terms
 
 
 def __getattr__(name: str) -> Any:

@@ -242,8 +242,8 @@ class DemoClient:
     ) -> int:
         import numpy as np
 
-        from robot_dynamics.model import Terms
         from robot_dynamics.plots import plot_terms
+        from robot_dynamics.terms import Terms
 
         r = self.received
         ks = [k for k, s in enumerate(stamps) if r.complete(s)]

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING, Any, TextIO
 if TYPE_CHECKING:
     import numpy as np
 
-    from robot_dynamics.model import RobotModel, Terms
+    from robot_dynamics.model import RobotModel
+    from robot_dynamics.terms import Terms
 
 
 def print_table(model: RobotModel, t: np.ndarray, q: np.ndarray, terms: Terms, every: int) -> None:

@@ -1,12 +1,5 @@
-"""RobotModel: a serial chain with its rigid bodies, and the Lagrange–Euler terms of its inverse dynamics.
-
-A model is an n-joint serial chain. Joint k moves link k relative to link k−1 by
-
-    A_k(q_k) = before_k · exp(Q_k q_k) · after_k,
-
-with fixed 4x4 transforms `before_k`, `after_k` and Q_k the joint's generator about (revolute) or along (prismatic)
-its unit `axis`, expressed in the frame between them. Standard DH, modified DH and URDF joints are all this form.
-T_j = A_1 ⋯ A_j is link j's pose in the base frame; link j's rigid body is given in frame j.
+"""RobotModel: a serial chain of joints and rigid bodies (parts.py), with its mimic joints and branches (linkage.py),
+and the Lagrange–Euler terms of its inverse dynamics, computed by the compiled kernel (compiled.py).
 """
 
 from __future__ import annotations
@@ -17,10 +10,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robot_dynamics import linkage as tree
+from robot_dynamics import reference, summary
 from robot_dynamics.chain import Chain
+from robot_dynamics.compiled import Compiled
 from robot_dynamics.drives import Drives, checked_drives
-from robot_dynamics.dynamics import explicit, fast
+from robot_dynamics.dynamics import fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.linkage import Linkage
 from robot_dynamics.parts import (
@@ -29,17 +23,18 @@ from robot_dynamics.parts import (
     Joint,
     Mimic,
     RigidBody,
-    Terms,
     Wrench,
     WrenchFrame,
+    body_warnings,
     checked_friction,
-    checked_scalar,
+    checked_payload,
     checked_vector,
     checked_wrench,
     inertia_tensor,
 )
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, Matrix, inverse_transform
 from robot_dynamics.states import checked, ready1
+from robot_dynamics.terms import Terms
 
 Vector = NDArray[np.float64]
 Method = Literal["fast", "explicit"]
@@ -84,16 +79,7 @@ class RobotModel:
             raise ModelError(f"{len(joints)} joints but {len(bodies)} link bodies", source=source)
         self._linkage = Linkage.of(joints, branches, source)
         all_bodies = [*bodies, *(b.body for b in branches)]
-        found = []
-        for joint, body in zip(self._linkage.joints, all_bodies):
-            try:
-                problem = body.check(f"body of the link moved by joint '{joint.name}'")
-            except ModelError as exc:
-                raise ModelError(str(exc), source=source) from None
-            if problem is not None and warnings is None:
-                if strict_inertia:
-                    raise ModelError(problem, source=source)
-                found.append(f"{source}: {problem}; loaded as given (strict_inertia refuses it)")
+        found = body_warnings(self._linkage.joints, all_bodies, source, strict_inertia and warnings is None)
         n = self._linkage.dof
         if payload is not None:
             payload.validate("payload")
@@ -114,30 +100,14 @@ class RobotModel:
         self._wrench = checked_wrench(w.force, w.torque, w.frame)
         d = Drives.none(n) if drives is None else drives
         self._drives = checked_drives(n, *(getattr(d, key) for key in Drives.FIELDS), joint_names=self.joint_names)
-        self._strict_inertia = bool(strict_inertia)
         self._warnings = tuple(found) if warnings is None else tuple(warnings)
         self._friction_from_urdf = bool(friction_from_urdf)
         if self._payload is not None:
             all_bodies[len(joints) - 1] = all_bodies[len(joints) - 1] + self._payload.transformed(self._tip)
         self._paths = tuple(self._linkage.chains(all_bodies, self._gravity, self._tip))
-        loads = (self._friction.table(n), self._wrench.vector(), self._drives.table())
-        if self._linkage.plain:
-            self._kernel: fast.Kernel | fast.TreeKernel = fast.Kernel.of(self._paths[0], *loads)
-            self._terms, self._mass, self._jacobian, self._pose = (
-                fast.inverse_dynamics,
-                fast.mass_matrix,
-                fast.tip_jacobian,
-                fast.tip_pose,
-            )
-        else:
-            maps = [self._linkage.path_coordinates(p) for p in range(len(self._paths))]
-            self._kernel = fast.TreeKernel.of(list(self._paths), maps, n, *loads)
-            self._terms, self._mass, self._jacobian, self._pose = (
-                fast.tree_inverse_dynamics,
-                fast.tree_mass_matrix,
-                fast.tree_tip_jacobian,
-                fast.tree_tip_pose,
-            )
+        compiled = Compiled.of(self._linkage, self._paths, self._friction, self._wrench, self._drives)
+        # one attribute each, not the value: the per-sample call reads self._terms and self._kernel, nothing more
+        self._kernel, self._terms, self._mass, self._jacobian, self._pose = compiled
 
     # ------------------------------------------------------------------ plain facts
     @property
@@ -234,6 +204,11 @@ class RobotModel:
         return viscous, self._linkage.reflected([j.friction for j in joints], squared=False)
 
     @property
+    def friction_from_urdf(self) -> bool:
+        """Whether `friction` is the URDF's <dynamics> (with_urdf_friction), not given otherwise."""
+        return self._friction_from_urdf
+
+    @property
     def is_chain(self) -> bool:
         """A plain serial chain: no mimic joints, no branches."""
         return self._linkage.plain
@@ -259,49 +234,21 @@ class RobotModel:
         return self._kernel
 
     def describe(self) -> str:
-        """The model in one line."""
-        kinds = "".join("R" if j.kind == REVOLUTE else "P" for j in self._joints)
-        extra = []
-        if self._payload is not None:
-            extra.append(f"payload {self._payload.mass:g} kg")
-        if self._friction.active:
-            extra.append("friction (URDF <dynamics>)" if self._friction_from_urdf else "friction")
-        if self._drives.active:
-            extra.append("drives")
-        if self._wrench.active:
-            extra.append(f"wrench ({self._wrench.frame} frame)")
-        if self.mimic_joints:
-            extra.append(f"mimic {','.join(self.mimic_joints)}")
-        if self.locked_joints:
-            extra.append(f"locked {','.join(self.locked_joints)}")
-        given = [j for j in self._linkage.joints if j.damping or j.friction]
-        if given and not self._friction_from_urdf:
-            damping = ",".join(f"{j.damping:g}" for j in given)
-            friction = ",".join(f"{j.friction:g}" for j in given)
-            extra.append(f"URDF <dynamics> of {len(given)} joints not used (damping {damping}; friction {friction})")
-        if self._warnings:
-            extra.append(f"{len(self._warnings)} warning{'s' if len(self._warnings) > 1 else ''} at load")
-        g = ", ".join(f"{v:g}" for v in self._gravity)
-        tail = f"; {'; '.join(extra)}" if extra else ""
-        return f"{self.source}: {self.dof}-DoF {kinds} chain {self.base_link} → {self.tip_link}, g = ({g}){tail}"
+        """The model in one line (summary.describe)."""
+        return summary.describe(self)
 
     # ------------------------------------------------------------------ the same robot, configured otherwise
     def with_gravity(self, gravity: ArrayLike) -> RobotModel:
         """This model with the gravity vector g (m/s², base frame)."""
         return self._with(gravity=checked_vector(gravity, 3, "gravity"))
 
-    def with_payload(
-        self, mass: float, com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None
-    ) -> RobotModel:
+    def with_payload(self, mass: float, com: ArrayLike = (0, 0, 0), inertia: ArrayLike | None = None) -> RobotModel:
         """This model with a payload on the tip link: mass, centre of mass and inertia about it, in the tip frame.
 
         It adds to the last link's own body; it never replaces it. `inertia` is a 3x3 tensor or the six values
         (ixx, ixy, ixz, iyy, iyz, izz) in URDF's sign convention; default zero (a point mass). Mass 0: no payload.
         """
-        I = np.zeros((3, 3)) if inertia is None else inertia_tensor(inertia, "payload.inertia")
-        body = RigidBody(checked_scalar(mass, "payload.mass"), checked_vector(com, 3, "payload.com"), I)
-        body.validate("payload")
-        return self._with(payload=body)
+        return self._with(payload=checked_payload(mass, com, inertia))
 
     def with_friction(self, viscous: ArrayLike = 0.0, coulomb: ArrayLike = 0.0, smoothing: float = 1e-3) -> RobotModel:
         """This model with per-joint viscous (N·m·s/rad) and Coulomb (N·m) friction; scalars apply to every joint."""
@@ -331,16 +278,8 @@ class RobotModel:
         """This model with a drive per joint (see `Drives`): a Drives value, or its fields (a scalar applies to every
         joint). Motor-side values are reflected by the gear ratio; the drive torque is the term `drive`."""
         if drives is None:
-            drives = checked_drives(
-                self.dof,
-                gear_ratio,
-                armature,
-                rotor_inertia,
-                viscous,
-                coulomb_positive,
-                coulomb_negative,
-                joint_names=self.joint_names,
-            )
+            fields = (gear_ratio, armature, rotor_inertia, viscous, coulomb_positive, coulomb_negative)
+            drives = checked_drives(self.dof, *fields, joint_names=self.joint_names)
         return self._with(drives=drives)
 
     def with_wrench(
@@ -350,7 +289,8 @@ class RobotModel:
         return self._with(wrench=checked_wrench(force, torque, frame))
 
     def _with(self, **changes: object) -> RobotModel:
-        """A new model of the same chain, with some of its settings changed."""
+        """A new model of the same chain, with some of its settings changed; its bodies are not checked again (this
+        model's warnings are its warnings, so strict_inertia has nothing more to refuse)."""
         settings: dict[str, object] = {
             "gravity": self._gravity,
             "tip": self._tip,
@@ -363,7 +303,6 @@ class RobotModel:
             "wrench": self._wrench,
             "branches": self._branches,
             "drives": self._drives,
-            "strict_inertia": self._strict_inertia,
             "warnings": self._warnings,
             "friction_from_urdf": self._friction_from_urdf,
         }
@@ -384,16 +323,7 @@ class RobotModel:
             return self._fast_terms(*converted)
         if method != "explicit":
             raise ModelError(f"unknown method {method!r}: use 'fast' or 'explicit'")
-        # The reference: the lecture's sums, numpy's friction, drives and Jᵀw from the Jacobian, added up in Terms.
-        q, qd, qdd = self._states(q, qd, qdd)
-        if self._linkage.plain:
-            inertia, coriolis, gravity = explicit.lagrange_terms(self._paths[0], q, qd, qdd)
-        else:
-            inertia, coriolis, gravity = tree.lagrange_terms(self._linkage, self._paths, q, qd, qdd)
-        friction = self._friction.torque(qd) if self._friction.active else np.zeros(q.shape)
-        external = self._jacobian_external_term(q) if self._wrench.active else np.zeros(q.shape)
-        drive = self._drives.torque(qd, qdd, self._friction.smoothing) if self._drives.active else None
-        return Terms(inertia, coriolis, gravity, friction, external, drive)
+        return reference.terms(self, q, qd, qdd)
 
     def _fast_terms(self, q: Vector, qd: Vector, qdd: Vector) -> Terms:
         try:
@@ -405,14 +335,7 @@ class RobotModel:
     def mass_matrix(self, q: ArrayLike, *, method: Method = "fast", armature: bool = False) -> Matrix:
         """D(q), (n, n) — or (N, n, n) for a batch of configurations; `armature`: D + diag(armature + G² J_m), the
         drives' inertia added on the diagonal (the mass matrix a motor sees)."""
-        if method == "explicit":
-            (q,) = self._states(q)
-            if self._linkage.plain:
-                D = explicit.mass_matrix(self._paths[0], q)
-            else:
-                D = tree.mass_matrix(self._linkage, self._paths, q)
-        else:
-            D = self._fast(self._mass, q)
+        D = reference.mass_matrix(self, q) if method == "explicit" else self._fast(self._mass, q)
         if armature and self._drives.active:
             n = np.arange(self.dof)
             D[..., n, n] += self._drives.reflected_armature
@@ -420,12 +343,7 @@ class RobotModel:
 
     def coefficients(self, q: ArrayLike) -> tuple[Matrix, Matrix, Vector]:
         """The lecture's coefficients at one configuration: D_ic (n, n), h_icd (n, n, n) and C_i (n,)."""
-        (q,) = self._states(q)
-        if q.ndim != 1:
-            raise StateError(f"coefficients takes one configuration of shape ({self.dof},), got {q.shape}")
-        if self._linkage.plain:
-            return explicit.coefficients(self._paths[0], q)
-        return tree.coefficients(self._linkage, self._paths, q)
+        return reference.coefficients(self, q)
 
     def tip_pose(self, q: ArrayLike) -> Matrix:
         """The tip frame's pose in the base frame, (4, 4) — or (N, 4, 4) for a batch."""
@@ -440,13 +358,6 @@ class RobotModel:
         (q,) = self._states(q)
         zero = np.zeros_like(q)
         return self._terms(self._kernel, q, zero, zero)[4]  # type: ignore[arg-type]
-
-    def _jacobian_external_term(self, q: Vector) -> Vector:
-        """+Jᵀ w for checked configurations; w turned into the base frame first when it is given in the tip frame."""
-        J = self._jacobian(self._kernel, q)  # type: ignore[arg-type]
-        R = self._pose(self._kernel, q)[..., :3, :3] if self._wrench.frame == "tip" else None  # type: ignore[arg-type]
-        w = self._wrench.on_base(R)
-        return np.einsum("...ij,...i->...j", J, w)
 
     # ------------------------------------------------------------------ internals
     def _fast(self, function: Callable[..., Matrix], q: ArrayLike) -> Matrix:
@@ -475,7 +386,6 @@ __all__ = [
     "REVOLUTE",
     "RigidBody",
     "RobotModel",
-    "Terms",
     "Wrench",
     "inertia_tensor",
     "inverse_transform",

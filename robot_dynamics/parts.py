@@ -1,4 +1,12 @@
-"""The parts a RobotModel is made of (joints, rigid bodies, friction, a wrench) and the Terms it returns.
+"""The parts a RobotModel is made of: joints, rigid bodies, friction, a wrench.
+
+A model is an n-joint serial chain (and branches off it). Joint k moves link k relative to link k−1 by
+
+    A_k(q_k) = before_k · exp(Q_k q_k) · after_k,
+
+with fixed 4x4 transforms `before_k`, `after_k` and Q_k the joint's generator about (revolute) or along (prismatic)
+its unit `axis`, expressed in the frame between them. Standard DH, modified DH and URDF joints are all this form.
+T_j = A_1 ⋯ A_j is link j's pose in the base frame; link j's rigid body is given in frame j.
 
 Value types: frozen dataclasses whose fields are already numbers and float64 arrays (`RigidBody.of` and `Joint.of`
 build them from lists); and the checks that turn a user's numbers into them, with one-line ModelErrors.
@@ -7,8 +15,9 @@ build them from lists); and the checks that turn a user's numbers into them, wit
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -114,6 +123,22 @@ class RigidBody:
                 f"({a:g} + {b:g} < {c:g}: the two smaller must add to at least the largest)"
             )
         return None
+
+
+def body_warnings(joints: Sequence[Joint], bodies: Sequence[RigidBody], source: str, strict: bool) -> list[str]:
+    """Each link's body checked (`RigidBody.check`, a ModelError naming `source`); what is physically wrong with
+    them, one line each — or with `strict` a ModelError for the first."""
+    found = []
+    for joint, body in zip(joints, bodies):
+        try:
+            problem = body.check(f"body of the link moved by joint '{joint.name}'")
+        except ModelError as exc:
+            raise ModelError(str(exc), source=source) from None
+        if problem is not None:
+            if strict:
+                raise ModelError(problem, source=source)
+            found.append(f"{source}: {problem}; loaded as given (strict_inertia refuses it)")
+    return found
 
 
 @dataclass(frozen=True)
@@ -257,62 +282,6 @@ class Wrench:
         return np.concatenate([tip_rotation @ self.force, tip_rotation @ self.torque], axis=-1)
 
 
-def _row(k: int, doc: str) -> property:
-    return property(lambda self: self.block[k], doc=doc)
-
-
-class Terms:
-    """The model's terms for one state (arrays of shape (n,)) or a batch (N, n); `total` is their sum.
-
-    τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀ w + τ_drive; leave `total` out and it is added up here, and leave
-    `drive` out for a model without drives (zeros). Each term is a row of one block (7, …) in the order of NAMES,
-    the compiled kernels' output as it is: `Terms.of_block` holds it without copying.
-    """
-
-    __slots__ = ("block",)
-    NAMES = ("inertia", "coriolis", "gravity", "friction", "external", "drive", "total")
-
-    def __init__(
-        self,
-        inertia: ArrayLike,
-        coriolis: ArrayLike,
-        gravity: ArrayLike,
-        friction: ArrayLike,
-        external: ArrayLike,
-        drive: ArrayLike | None = None,
-        total: ArrayLike | None = None,
-    ) -> None:
-        parts = [np.asarray(x, dtype=np.float64) for x in (inertia, coriolis, gravity, friction, external)]
-        if total is None:  # added in this order, as the kernels add them
-            added = parts[0] + parts[1] + parts[2] + parts[3] + parts[4]
-            total = added if drive is None else added + drive
-        if drive is None:
-            drive = np.zeros_like(parts[0])
-        self.block: Matrix = np.stack([*parts, np.asarray(drive, np.float64), np.asarray(total, np.float64)])
-
-    @classmethod
-    def of_block(cls, block: Matrix) -> Terms:
-        """The terms whose rows are block[0] … block[6], in the order of NAMES (held, not copied)."""
-        terms = cls.__new__(cls)
-        terms.block = block
-        return terms
-
-    inertia = _row(0, "D(q) q̈")
-    coriolis = _row(1, "h(q, q̇)")
-    gravity = _row(2, "C(q)")
-    friction = _row(3, "τ_f(q̇)")
-    external = _row(4, "+Jᵀ w")
-    drive = _row(5, "τ_drive(q̇, q̈): armature, motor friction")
-    total = _row(6, "τ, the sum of the others")
-
-    def rows(self, i: Any) -> Terms:
-        """Every term (and the total) indexed alike: `terms.rows(keep)` for rows, `terms.rows((..., order))`."""
-        return Terms.of_block(self.block[(slice(None), *i)] if isinstance(i, tuple) else self.block[:, i])
-
-    def __repr__(self) -> str:
-        return "Terms(" + ", ".join(f"{name}={row!r}" for name, row in zip(self.NAMES, self.block)) + ")"
-
-
 # ---------------------------------------------------------------------------------------------- checked numbers
 def checked_scalar(value: object, name: str) -> float:
     """A finite number."""
@@ -356,6 +325,15 @@ def checked_friction(viscous: ArrayLike, coulomb: ArrayLike, smoothing: object, 
     return Friction(v, c, s)
 
 
+def checked_payload(mass: object, com: ArrayLike, inertia: ArrayLike | None) -> RigidBody:
+    """A payload, checked: mass and centre of mass finite numbers, inertia a tensor or URDF's six values (None:
+    zero, a point mass), the body physically valid."""
+    I = np.zeros((3, 3)) if inertia is None else inertia_tensor(inertia, "payload.inertia")
+    body = RigidBody(checked_scalar(mass, "payload.mass"), checked_vector(com, 3, "payload.com"), I)
+    body.validate("payload")
+    return body
+
+
 def checked_wrench(force: ArrayLike, torque: ArrayLike, frame: object) -> Wrench:
     """A Wrench, checked: force and torque three finite numbers each, frame 'tip' or 'base'."""
     if frame not in ("tip", "base"):
@@ -394,10 +372,11 @@ __all__ = [
     "Joint",
     "Mimic",
     "RigidBody",
-    "Terms",
     "Wrench",
     "WrenchFrame",
+    "body_warnings",
     "checked_friction",
+    "checked_payload",
     "checked_per_joint",
     "checked_scalar",
     "checked_vector",

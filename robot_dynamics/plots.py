@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.model import Terms
+from robot_dynamics.terms import Terms
 
 FIGURE_DPI = 100
 PANEL_SIZE = (8.0, 2.6)  # inches per joint panel

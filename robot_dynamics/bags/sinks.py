@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from robot_dynamics.bags.bagfile import BagError
 from robot_dynamics.feedforward.evaluation import BatchEvaluation
 from robot_dynamics.files import writable_path
-from robot_dynamics.model import Terms
+from robot_dynamics.terms import Terms
 
 
 class StagedPath:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.model import Terms
+from robot_dynamics.terms import Terms
 
 Vector = NDArray[np.float64]
 Index = NDArray[np.int64]

@@ -40,7 +40,8 @@ from robot_dynamics.feedforward.checks import (
 from robot_dynamics.feedforward.evaluation import BatchEvaluation, Evaluation, Index, Vector
 from robot_dynamics.feedforward.outputs import TERMS, Output, published
 from robot_dynamics.feedforward.settings import PipelineSettings
-from robot_dynamics.model import RobotModel, Terms
+from robot_dynamics.model import RobotModel
+from robot_dynamics.terms import Terms
 
 
 class FeedforwardPipeline:
