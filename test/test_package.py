@@ -85,8 +85,10 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(colcon_install):
 def test_colcon_build_compiles_the_kernels_into_numbas_cache(colcon_install):
     """The install step warms numba's disk cache (robot_dynamics.warm): the node's first start loads, not compiles."""
     site = next((colcon_install / "lib").glob("python3*/site-packages"))
-    cached = {p.name.split(".")[0] for p in (site / "robot_dynamics" / "dynamics" / "__pycache__").glob("*.nbi")}
-    assert "kernels" in cached, sorted(cached)
+    kernels = site / "robot_dynamics" / "dynamics" / "kernels" / "__pycache__"
+    cached = {p.name.split(".")[0] for p in kernels.glob("*.nbi")}
+    assert {"terms", "configuration", "trees"} <= cached, sorted(cached)
+    assert (kernels / "sources.sha256").is_file(), "the cache guard left no stamp"
     decoders = list((site / "robot_dynamics" / "cdr" / "__pycache__").glob("decode.*.nbi"))
     assert decoders, "the CDR decoder's kernel was not cached"
 

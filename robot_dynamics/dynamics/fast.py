@@ -18,9 +18,9 @@ Structure used for speed (none of it changes the numbers beyond rounding):
 - The chain is turned into tables once (tables.py): axes onto z, fixed transforms merged, bodies in joint frames.
 - Poses are 3x4 affine blocks held in registers as 12-tuples (row-major); vectors are 3-tuples. The larger helpers
   are `inline="always"`: left to LLVM they stay calls that pass tuples through memory.
-- One forward pass (kernels.py), in the mode its kernel needs, fills a per-joint scratch table that the backward
-  passes of the terms, the mass matrix, the Jacobian and the tip pose read; the terms' backward pass adds τ_f, Jᵀw
-  and τ as it goes. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
+- One forward pass (kernels/forward.py), in the mode its kernel needs, fills a per-joint scratch table that the
+  backward passes of the terms, the mass matrix, the Jacobian and the tip pose read; the terms' backward pass adds
+  τ_f, Jᵀw and τ as it goes. The scratch belongs to the `Kernel`, allocated with it; a call allocates only its output.
 - The kernels check the states themselves (shapes agree, values finite; StateError otherwise): they do no bounds
   checks, and the check is far cheaper there than in numpy.
 - A model with mimic joints or moving branches is a tree: `TreeKernel` holds it as paths, each a chain through the
@@ -30,7 +30,8 @@ Structure used for speed (none of it changes the numbers beyond rounding):
 The functions here take C-contiguous float64 arrays (RobotModel's checks make them so); the terms' entry points
 raise TypeError for anything else, and RobotModel then converts and calls again. `cache=True` keeps the machine
 code on disk for later processes: importing this module loads the terms' single-thread kernel (compiled for its
-two argument layouts only), and every other kernel loads at its first call.
+two argument layouts only), and every other kernel loads at its first call. Importing the kernels first clears
+that cache if any of their sources changed since it was filled (kernels/cache.py).
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ _MAX_CHUNKS = 4 * numba.config.NUMBA_NUM_THREADS
 class Kernel:
     """A chain ready for the compiled kernels: its tables and the scratch they work in (built once, then reused).
 
-    links (n, 27) and loads (23 + 7n,) as kernels.py lays them out; work (n, 22) for a single state or a one-thread
-    batch, chunk_work (chunks, n, 22) for the pieces of a parallel batch. Only the scratch is ever written.
+    links (n, 27) and loads (23 + 7n,) as kernels/layout.py lays them out; work (n, 22) for a single state or a
+    one-thread batch, chunk_work (chunks, n, 22) for the pieces of a parallel batch. Only the scratch is ever written.
     """
 
     links: Matrix

@@ -7,7 +7,7 @@
 - a tree (mimic joints, moving branches): every path's `links` one after the other, each path's loads, and the
   coordinate map of every path row (`tree_tables`).
 
-The column layouts are kernels.py's constants (defined there, next to the code that reads them).
+The column layouts are the constants of kernels/layout.py (the kernels read them from there).
 """
 
 from __future__ import annotations
@@ -46,14 +46,14 @@ _AXIS_TOLERANCE = 1e-9
 
 
 class Tables(NamedTuple):
-    """A chain's kernel arrays: `links` (n, 27) and `loads` (23 + 7n,), laid out as kernels.py's constants say."""
+    """A chain's kernel arrays: `links` (n, 27) and `loads` (23 + 7n,), laid out as kernels/layout.py says."""
 
     links: Matrix
     loads: Vector
 
 
 class TreeTables(NamedTuple):
-    """A tree's kernel arrays (kernels.py, "trees"): every path's chain table and loads, one after the other, the
+    """A tree's kernel arrays (kernels/trees.py): every path's chain table and loads, one after the other, the
     path bounds (2, P + 1), the coordinate map (R, 3) of the path rows, and the independent joints' loads."""
 
     links: Matrix
@@ -115,7 +115,7 @@ def tree_tables(
 def _loads(
     n: int, gravity: Vector, tip: Matrix, friction: Matrix | None, wrench: Vector | None, drives: Matrix | None
 ) -> Vector:
-    """The loads vector (see kernels.py): gravity, the tip block, the wrench, friction and drives, checked."""
+    """The loads vector (see kernels/layout.py): gravity, the tip block, the wrench, friction and drives, checked."""
     friction = np.zeros((n, FRICTION_COLUMNS)) if friction is None else np.asarray(friction, dtype=np.float64)
     wrench = np.zeros(7) if wrench is None else np.asarray(wrench, dtype=np.float64)
     drives = np.zeros((n, DRIVE_COLUMNS)) if drives is None else np.asarray(drives, dtype=np.float64)
