@@ -51,8 +51,8 @@ setup(
     python_requires=">=3.10",
     install_requires=["numpy", "numba", "PyYAML"],
     extras_require={
-        "ros": [ROSBAGS, "matplotlib"],
-        "tools": [ROSBAGS, "matplotlib", "sympy"],
+        "ros": [ROSBAGS, "ruamel.yaml.clib", "matplotlib"],
+        "tools": [ROSBAGS, "ruamel.yaml.clib", "matplotlib", "sympy"],
         "sim": ["mujoco"],
     },
     zip_safe=False,

@@ -30,6 +30,7 @@ def warm_up() -> list[str]:
     from robot_dynamics.cdr.encode import jointstates
     from robot_dynamics.dynamics import fast
     from robot_dynamics.feedforward.acceleration import Differentiator
+    from robot_dynamics.feedforward.checks import finite_rows
     from robot_dynamics.sources import default_model_path, load_model
 
     model = load_model(default_model_path())
@@ -45,6 +46,7 @@ def warm_up() -> list[str]:
         model.tip_jacobian(z)
         model.tip_pose(z)
     assert np.isfinite(terms.total).all()
+    finite_rows(np.zeros((3, n)), np.full((3, n), np.nan))
     d = Differentiator(1.0, n)
     d.update_one(0, np.zeros(n))
     d.update(np.arange(1, 4, dtype=np.int64), np.zeros((3, n)))
@@ -64,6 +66,7 @@ def warm_up() -> list[str]:
         "tip_pose",
         "the tree kernels",
         "differentiator",
+        "finite-rows screen",
         "cdr decoder",
     ]
 
