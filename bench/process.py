@@ -157,7 +157,7 @@ def main() -> int:
     import numba
 
     panda = panda_urdf()
-    node = NodeOptions(model=str(panda), tip_link="panda_hand")
+    node = NodeOptions(model=str(panda), parameters={"tip_link": "panda_hand"})
     print(
         f"bench/process.py: {args.messages} JointStates of the 7-DoF Panda (panda_hand tip), "
         "acceleration_source message, "

@@ -27,7 +27,7 @@ FIELDS = (("positions", "position"), ("velocities", "velocity"), ("accelerations
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `annotate` subcommand."""
-    from robot_dynamics.bags.commands import add_model_arguments, comma_list
+    from robot_dynamics.bags.commands import add_node_arguments
 
     p = subparsers.add_parser(
         "annotate",
@@ -37,18 +37,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "node's command (its command_terms, clamped), and write it with the efforts filled in.",
     )
     p.add_argument("trajectory", metavar="FILE", help="a .yaml/.yml or .csv trajectory")
-    add_model_arguments(p)
-    p.add_argument(
-        "--command-terms", type=comma_list, metavar="T1,T2", help="the terms summed into each effort (default: all)"
-    )
-    p.add_argument("--no-clamp", action="store_true", help="do not clamp the efforts to the effort limits")
-    p.add_argument("--node", default="/inverse_dynamics", metavar="NAME", help="the node's name in --params")
+    add_node_arguments(p, trajectories=True)
     p.add_argument("-o", "--output", metavar="FILE", help="where to write (default: standard output)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from robot_dynamics.bags.node_setup import NodeOptions, fully_qualified, node_pipeline
+    from robot_dynamics.bags.node_setup import NodeOptions, node_pipeline
     from robot_dynamics.files import writable_path
 
     path = Path(args.trajectory)
@@ -61,15 +56,7 @@ def run(args: argparse.Namespace) -> int:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
-    options = NodeOptions(
-        model=args.model,
-        params=Path(args.params) if args.params else None,
-        base_link=args.base_link,
-        tip_link=args.tip_link,
-        clamp=False if args.no_clamp else None,
-        command_terms=args.command_terms,
-        node=fully_qualified(args.node),
-    )
+    options = NodeOptions.of(args)
     _, pipeline, _, notes = node_pipeline(options)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)

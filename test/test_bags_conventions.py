@@ -49,7 +49,7 @@ def arm():
 def run(tmp_path: Path, bag: Path, **node) -> tuple[object, str, Path]:
     out = tmp_path / "out"
     stream = io.StringIO()
-    report = process(ProcessOptions(bag, out), NodeOptions(model=str(TWO_LINK), **node), stream=stream)
+    report = process(ProcessOptions(bag, out), NodeOptions(model=str(TWO_LINK), parameters=node), stream=stream)
     return report, stream.getvalue(), out
 
 
@@ -148,7 +148,7 @@ def test_the_plot_shows_measured_against_model_torque(tmp_path, arm):
     out, plot = tmp_path / "out", tmp_path / "residual.png"
     process(
         ProcessOptions(bag, out, plot=plot),
-        NodeOptions(model=str(TWO_LINK), acceleration_source="differentiate"),
+        NodeOptions(model=str(TWO_LINK), parameters={"acceleration_source": "differentiate"}),
         stream=io.StringIO(),
     )
     width, height = png_size(plot)
@@ -353,7 +353,7 @@ def test_the_mcap_output_carries_the_ros2_message_definitions_plotjuggler_and_fo
         {"/joint_trajectory": [trajectory_cdr(TWO_LINK_JOINTS, rows)]},
         states=trajectory_states(TWO_LINK_JOINTS, 20),
     )
-    _, _, out = run(tmp_path, bag, mass_matrix=True)
+    _, _, out = run(tmp_path, bag, publish_mass_matrix=True)
     (mcap,) = out.glob("*.mcap")
     schemas, channels = mcap_records(mcap)
     by_topic = {topic: (schemas[sid], encoding) for sid, topic, encoding in channels.values()}

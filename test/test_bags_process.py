@@ -91,17 +91,7 @@ def test_bulk_writes_are_the_same_files_as_rosbags_per_message_writes(tmp_path, 
 
 # -------------------------------------------------------------------------------------- process against the core
 def _process(tmp_path: Path, bag: Path, name: str = "out", **kwargs) -> tuple[Path, object]:
-    node_keys = {
-        "model",
-        "params",
-        "base_link",
-        "tip_link",
-        "acceleration_source",
-        "cutoff_hz",
-        "mass_matrix",
-        "clamp",
-        "node",
-    }
+    node_keys = {"model", "params", "parameters", "node"}
     node = NodeOptions(**{k: v for k, v in kwargs.items() if k in node_keys})
     rest = {k: v for k, v in kwargs.items() if k not in node_keys}
     options = ProcessOptions(bag=bag, output=tmp_path / name, progress=False, **rest)

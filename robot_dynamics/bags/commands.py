@@ -15,7 +15,6 @@ from robot_dynamics.cli import positive_float
 DEFAULT_TOPIC = "/joint_states"
 DEFAULT_NODE = "/inverse_dynamics"
 STORAGES = ("mcap", "sqlite3")
-ACCELERATION_SOURCES = ("message", "differentiate", "zero")
 
 
 def _lazy(module: str) -> Callable[[argparse.Namespace], int]:
@@ -39,20 +38,62 @@ def _remap(value: str) -> tuple[str, str]:
     return source, target
 
 
-def add_model_arguments(p: argparse.ArgumentParser) -> None:
-    """Where the node's model and parameters come from, for the tools that stand in for the node offline
-    (`process`, `annotate`): the model file, the params file, the URDF chain's ends."""
+def add_node_arguments(p: argparse.ArgumentParser, *, trajectories: bool = False) -> None:
+    """How the node is configured, for the tools that stand in for it offline (`process`; `annotate`, which takes
+    `trajectories`): the model file, the params file, and a flag for each parameter declared with one."""
+    from robot_dynamics.ros.parameters import DECLARATIONS
+
     p.add_argument(
         "--model", metavar="FILE", help="URDF or DH (.yaml) file (or package://...); else model_file from --params"
     )
     p.add_argument("--params", metavar="FILE", help="the node's ROS 2 parameters file (the flags below override it)")
-    p.add_argument("--base-link", metavar="LINK", help="URDF chain start (default: the root link)")
-    p.add_argument("--tip-link", metavar="LINK", help="URDF chain end (default: the single leaf)")
+    for d in DECLARATIONS:
+        flag = d.flag
+        if flag is None or (trajectories and not flag.trajectories):
+            continue
+        text = f"{flag.help} [the parameter {d.name}]"
+        if flag.switch is not None:
+            p.add_argument(flag.option, dest=_dest(d.name), action="store_const", const=flag.switch, help=text)
+        else:
+            p.add_argument(
+                flag.option,
+                dest=_dest(d.name),
+                type=_FLAG_TYPES[d.type],
+                choices=d.choices or None,
+                metavar=flag.metavar,
+                help=text,
+            )
+    p.add_argument(
+        "--node",
+        default=DEFAULT_NODE,
+        metavar="NAME",
+        help=f"the node's name: its section of --params, and its output topics' names (default {DEFAULT_NODE})",
+    )
+
+
+def flagged_parameters(args: argparse.Namespace) -> dict[str, object]:
+    """Parameter name → value, for the flags of `add_node_arguments` that were given."""
+    return {
+        name[len(_FLAG_DEST) :]: value
+        for name, value in vars(args).items()
+        if name.startswith(_FLAG_DEST) and value is not None
+    }
+
+
+_FLAG_DEST = "parameter:"
+
+
+def _dest(name: str) -> str:
+    return _FLAG_DEST + name
 
 
 def comma_list(text: str) -> tuple[str, ...]:
     """'gravity, friction' → ('gravity', 'friction'): a list option as the command line writes it."""
     return tuple(item.strip() for item in text.split(","))
+
+
+# A flag's argument as its parameter's type (the value is then checked against the declaration, as a params file's).
+_FLAG_TYPES: dict[str, Callable[[str], object]] = {"string": str, "double": float, "string_array": comma_list}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -133,45 +174,13 @@ def _add_process(subparsers: argparse._SubParsersAction) -> None:
         "flags below.",
     )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (mcap or sqlite3), or a .mcap/.db3 file")
-    add_model_arguments(p)
+    add_node_arguments(p)
     p.add_argument("--topic", default=DEFAULT_TOPIC, help=f"input JointState topic (default {DEFAULT_TOPIC})")
-    p.add_argument(
-        "--acceleration-source",
-        choices=ACCELERATION_SOURCES,
-        help="q̈ from the JointState effort (message), from differentiated velocities, or zero (default: message)",
-    )
-    p.add_argument(
-        "--cutoff", type=positive_float, metavar="HZ", help="low-pass cut-off for differentiate (default 50)"
-    )
-    p.add_argument("--mass-matrix", action="store_true", help="also write D(q) on <node>/mass_matrix")
-    p.add_argument("--no-clamp", action="store_true", help="do not clamp effort_commands to the effort limits")
-    p.add_argument(
-        "--command-terms",
-        type=comma_list,
-        metavar="T1,T2",
-        help="the terms summed into effort_commands, e.g. gravity (default: all; the node's command_terms)",
-    )
     p.add_argument(
         "--trajectory-topic",
         action="append",
         metavar="TOPIC",
         help="a JointTrajectory topic to annotate (repeat for more; default: every one in the bag)",
-    )
-    p.add_argument(
-        "--strict-inertia",
-        action="store_true",
-        help="refuse a model with a physically invalid inertia (default: load it with a warning)",
-    )
-    p.add_argument(
-        "--drive-file",
-        metavar="FILE",
-        help="drive file (YAML) whose joints' drives replace the model file's (else drive_file from --params)",
-    )
-    p.add_argument(
-        "--node",
-        default=DEFAULT_NODE,
-        metavar="NAME",
-        help=f"the node's fully qualified name, for the output topic names (default {DEFAULT_NODE})",
     )
     p.add_argument("-o", "--output", required=True, metavar="OUT_BAG", help="the output bag directory to create")
     p.add_argument(

@@ -6,6 +6,7 @@ file and flags (`NodeOptions`), exactly as the node makes it at start-up (`ros.c
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,40 +21,25 @@ DEFAULT_NODE = "/inverse_dynamics"
 
 @dataclass(frozen=True)
 class NodeOptions:
-    """How the node would be configured: its parameters file, and flags that override it (None: not given)."""
+    """How the node would be configured: its parameters file, and values that override it (the flags given)."""
 
     model: str | None = None
     params: Path | None = None
-    base_link: str | None = None
-    tip_link: str | None = None
-    acceleration_source: str | None = None
-    cutoff_hz: float | None = None
-    mass_matrix: bool | None = None
-    clamp: bool | None = None
-    command_terms: tuple[str, ...] | None = None
+    parameters: Mapping[str, Any] = field(default_factory=dict)  # parameter name → value
     node: str = DEFAULT_NODE
-    strict_inertia: bool | None = None
-    drive_file: str | None = None
+
+    @classmethod
+    def of(cls, args: Any) -> NodeOptions:
+        """From the command line of `bags.commands.add_node_arguments`."""
+        from robot_dynamics.bags.commands import flagged_parameters
+
+        params = Path(args.params) if args.params else None
+        return cls(args.model, params, flagged_parameters(args), fully_qualified(args.node))
 
     def overrides(self) -> dict[str, Any]:
-        """Parameter name → value for the flags that were given."""
-        out: dict[str, Any] = {}
-        if self.model is not None:
-            out.update(model_file=self.model, robot_description="")
-        for name, value in (
-            ("base_link", self.base_link),
-            ("tip_link", self.tip_link),
-            ("acceleration_source", self.acceleration_source),
-            ("differentiation.cutoff_frequency", self.cutoff_hz),
-            ("publish_mass_matrix", self.mass_matrix),
-            ("clamp_to_effort_limits", self.clamp),
-            ("command_terms", self.command_terms),
-            ("strict_inertia", self.strict_inertia),
-            ("drive_file", self.drive_file),
-        ):
-            if value is not None:
-                out[name] = value
-        return out
+        """Parameter name → value for what was given beside the params file."""
+        out: dict[str, Any] = {} if self.model is None else {"model_file": self.model, "robot_description": ""}
+        return {**out, **self.parameters}
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_dynamics.bags.bagfile import BagError, BagReader, BagWriter
-from robot_dynamics.bags.node_setup import NodeOptions, NodeSetup, OutputTopic, fully_qualified, node_setup
+from robot_dynamics.bags.node_setup import NodeOptions, NodeSetup, OutputTopic, node_setup
 from robot_dynamics.bags.reading import BATCH_SIZE, DEFAULT_TOPIC, batches
 from robot_dynamics.bags.residuals import Residuals, effort_is_not_acceleration, measured_effort
 from robot_dynamics.bags.signals import GracefulStop
@@ -274,20 +274,7 @@ def _print_report(report: Report, options: ProcessOptions, stream: IO[str]) -> N
 
 def run(args: Any) -> int:
     """The `process` subcommand."""
-    node = NodeOptions(
-        model=args.model,
-        params=Path(args.params) if args.params else None,
-        base_link=args.base_link,
-        tip_link=args.tip_link,
-        acceleration_source=args.acceleration_source,
-        cutoff_hz=args.cutoff,
-        mass_matrix=True if args.mass_matrix else None,
-        clamp=False if args.no_clamp else None,
-        node=fully_qualified(args.node),
-        command_terms=args.command_terms,
-        strict_inertia=True if getattr(args, "strict_inertia", False) else None,
-        drive_file=getattr(args, "drive_file", None),
-    )
+    node = NodeOptions.of(args)
     options = ProcessOptions(
         bag=Path(args.bag),
         output=Path(args.output),

@@ -27,6 +27,18 @@ class ConfigError(ModelError):
 
 
 @dataclass(frozen=True)
+class Flag:
+    """The command-line flag that sets a parameter in the tools standing in for the node offline (`process`, and
+    `annotate` when `trajectories`: the parameter matters for trajectory points, whose q̈ is given)."""
+
+    option: str  # e.g. "--acceleration-source"
+    help: str
+    metavar: str | None = None
+    switch: Any = None  # a flag without an argument: the value it sets
+    trajectories: bool = True
+
+
+@dataclass(frozen=True)
 class Declaration:
     """One parameter. `default` None: not set (the node declares it uninitialised)."""
 
@@ -43,6 +55,7 @@ class Declaration:
     members: tuple[str, ...] = ()  # a string_array's allowed items: at least one, each at most once
     offline: str = ""  # why `process` cannot apply it (it says so when the parameter is set); "" = it applies
     nonzero: bool = False
+    flag: Flag | None = None  # its flag in `process` (and `annotate`), if it has one
 
     @property
     def constraints(self) -> str:

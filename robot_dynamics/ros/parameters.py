@@ -13,7 +13,7 @@ from typing import Any
 
 from robot_dynamics.feedforward.choices import TERMS, AccelerationSource
 from robot_dynamics.feedforward.timeout import TimeoutPolicy
-from robot_dynamics.ros.declaration import Declaration
+from robot_dynamics.ros.declaration import Declaration, Flag
 
 ROS_OWN = ("use_sim_time", "start_type_description_service")  # rclpy declares these itself
 QOS_PREFIX = "qos_overrides."
@@ -36,8 +36,20 @@ DECLARATIONS = (
         "URDF or DH (.yaml) file; package://<pkg>/<path> resolves through the "
         "ament index; a relative path is relative to the working directory.",
     ),
-    Declaration("base_link", "string", "", "URDF chain start (empty: the root link)."),
-    Declaration("tip_link", "string", "", "URDF chain end (empty: the single leaf)."),
+    Declaration(
+        "base_link",
+        "string",
+        "",
+        "URDF chain start (empty: the root link).",
+        flag=Flag("--base-link", "URDF chain start (default: the root link)", "LINK"),
+    ),
+    Declaration(
+        "tip_link",
+        "string",
+        "",
+        "URDF chain end (empty: the single leaf).",
+        flag=Flag("--tip-link", "URDF chain end (default: the single leaf)", "LINK"),
+    ),
     Declaration(
         "joints",
         "string_array",
@@ -49,6 +61,11 @@ DECLARATIONS = (
         "bool",
         False,
         "Refuse a model with a physically invalid inertia (otherwise it loads with a warning naming the link).",
+        flag=Flag(
+            "--strict-inertia",
+            "refuse a model with a physically invalid inertia (default: load it with a warning)",
+            switch=True,
+        ),
     ),
     Declaration(
         "drive_file",
@@ -56,8 +73,19 @@ DECLARATIONS = (
         "",
         "Drive file (YAML: each joint's gear ratio, rotor inertia, armature, motor "
         "friction; see the README) whose joints' drives replace the model file's; package:// like model_file.",
+        flag=Flag(
+            "--drive-file",
+            "drive file (YAML) whose joints' drives replace the model file's (else drive_file from --params)",
+            "FILE",
+        ),
     ),
-    Declaration("publish_mass_matrix", "bool", False, "Publish D(q) (+ the drives' armature) on ~/mass_matrix."),
+    Declaration(
+        "publish_mass_matrix",
+        "bool",
+        False,
+        "Publish D(q) (+ the drives' armature) on ~/mass_matrix.",
+        flag=Flag("--mass-matrix", "also write D(q) on <node>/mass_matrix", switch=True, trajectories=False),
+    ),
     Declaration(
         "executor",
         "string",
@@ -203,6 +231,11 @@ DECLARATIONS = (
         "Where q̈ comes from: message (JointState effort = q̈), differentiate, zero.",
         runtime=True,
         choices=tuple(s.value for s in AccelerationSource),
+        flag=Flag(
+            "--acceleration-source",
+            "q̈ from the JointState effort (message), from differentiated velocities, or zero (default: message)",
+            trajectories=False,
+        ),
     ),
     Declaration(
         "differentiation.cutoff_frequency",
@@ -211,6 +244,7 @@ DECLARATIONS = (
         "Low-pass cut-off for differentiated q̈, Hz.",
         runtime=True,
         range=(0.01, 1e5),
+        flag=Flag("--cutoff", "low-pass cut-off for differentiate (default 50)", "HZ", trajectories=False),
     ),
     Declaration(
         "clamp_to_effort_limits",
@@ -218,6 +252,7 @@ DECLARATIONS = (
         True,
         "Clamp effort_commands to the URDF <limit effort>; clamps are counted.",
         runtime=True,
+        flag=Flag("--no-clamp", "do not clamp effort_commands to the effort limits", switch=False),
     ),
     Declaration(
         "max_input_age",
@@ -248,6 +283,7 @@ DECLARATIONS = (
         "effort), e.g. [gravity] for gravity compensation; the term topics carry every term.",
         runtime=True,
         members=TERMS,
+        flag=Flag("--command-terms", "the terms summed into effort_commands, e.g. gravity (default: all)", "T1,T2"),
     ),
     Declaration(
         "input_timeout",
