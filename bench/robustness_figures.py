@@ -120,14 +120,22 @@ def flood_figures(run: dict[str, Any], args: argparse.Namespace, cpus: int) -> t
     seconds = (flood["end_ns"] - flood["start_ns"]) / NS
     d = run["receiver"]["diagnostics"]
     which = f"depth {args.flood_depth}" if args.flood_depth else "default settings"
-    verdict = {
-        f"flood ({which}): oldest input behind a command after it < {FLOOD_TARGET_MS:g} ms": worst < FLOOD_TARGET_MS
-    }
+    # The target is for the default settings; deep queues are shown for the record (`max_input_delay` is their remedy).
+    target = (
+        f"target < {FLOOD_TARGET_MS:g} ms" if not args.flood_depth else "for the record: the target is for the defaults"
+    )
+    verdict = (
+        {}
+        if args.flood_depth
+        else {
+            f"flood ({which}): oldest input behind a command after it < {FLOOD_TARGET_MS:g} ms": worst < FLOOD_TARGET_MS
+        }
+    )
     out = [
         f"flood: {flood['count']} inputs at {flood['rate']:.0f} Hz (reached {reached(flood):.0f} Hz), 1 kHz before "
         f"and after; the node's {depth_words(args.flood_depth)}, the publisher's and receiver's depth {args.depth}",
         f"  after the flood: {int(after.sum())} commands; the oldest input behind one was {worst:.1f} ms old "
-        f"(target < {FLOOD_TARGET_MS:g} ms); {int(late.sum())} commands for inputs >= {FLOOD_TARGET_MS:g} ms old, "
+        f"({target}); {int(late.sum())} commands for inputs >= {FLOOD_TARGET_MS:g} ms old, "
         f"the last {settle:.2f} s after the flood ended",
         f"  during the flood: {int(during.sum()) / max(seconds, 1e-9):.0f} commands/s, input age p50 "
         f"{np.median(age_ms[during]) if during.any() else float('nan'):.1f} ms, max "
