@@ -313,7 +313,9 @@ class RobotModel:
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, method: Method = "fast") -> Terms:
         """Every term of τ = D(q) q̈ + h(q, q̇) + C(q) + τ_f + Jᵀw + τ_drive, for one state (n,) or a batch (N, n)."""
         if method == "fast":
-            try:  # the compiled kernel checks types, shapes and finiteness itself: the good path pays for them once
+            # `_fast_terms` inlined here: the good path pays for no second call. The compiled kernel checks types,
+            # shapes and finiteness itself, so that path pays for them once.
+            try:
                 return Terms.of_block(self._terms(self._kernel, q, qd, qdd))  # type: ignore[arg-type]
             except TypeError:  # not C-contiguous float64 arrays: converted, then the same call
                 converted = self._states(q, qd, qdd, finite=False)

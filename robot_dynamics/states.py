@@ -42,7 +42,8 @@ def ready1(q: object) -> bool:
 
 
 def ready3(q: object, qd: object, qdd: object) -> bool:
-    """`ready1` for all three, and one layout for all three (the kernels compare their shapes)."""
+    """`ready1` for all three, with one number of dimensions (the kernels compare their shapes): a mix of (n,)
+    and (N, n) would otherwise start a compilation for that mix, only to be refused."""
     if not (
         type(q) is np.ndarray
         and type(qd) is np.ndarray
@@ -54,7 +55,7 @@ def ready3(q: object, qd: object, qdd: object) -> bool:
         return False
     if q.strides == qd.strides == qdd.strides == _ONE:
         return True
-    return _c_layout(q) and _c_layout(qd) and _c_layout(qdd)
+    return q.ndim == qd.ndim == qdd.ndim and _c_layout(q) and _c_layout(qd) and _c_layout(qdd)
 
 
 def _c_layout(q: np.ndarray) -> bool:

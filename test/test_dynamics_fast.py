@@ -342,6 +342,19 @@ def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds
             function(model.kernel, *args)
 
 
+def test_states_of_mixed_dimensions_are_refused_without_compiling_a_kernel_for_them():
+    """(N, n) beside (n,) goes to the batch path's kernels only in one layout: refused by name, nothing compiled."""
+    from robot_dynamics.dynamics import kernels
+
+    model = chain_model(43, 3)
+    Q = np.zeros((200, 3))  # a batch big enough for the parallel kernel
+    model.inverse_dynamics(Q, Q, Q)
+    before = len(kernels.inverse_dynamics_parallel.signatures)
+    with pytest.raises(StateError, match="qd has shape"):
+        model.inverse_dynamics(Q, np.zeros(3), Q)
+    assert len(kernels.inverse_dynamics_parallel.signatures) == before
+
+
 def test_a_non_unit_axis_is_refused():
     """Joint.of normalises an axis; a Chain built by hand with a non-unit one is refused by the kernel's tables."""
     model = RobotModel(

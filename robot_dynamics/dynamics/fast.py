@@ -148,13 +148,13 @@ class TreeKernel:
 def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
     """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n).
 
-    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block for a batch is
-    made zero-filled, so that the kernels need not write the rows of loads the chain does not have.
+    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block is made
+    zero-filled, so that the kernels need not write the rows of loads the chain does not have.
     """
     if out is None and getattr(q, "ndim", 0) == 1:  # one state: the public call's path, kept short
-        out = np.empty((ROWS, kernel.dof))  # a small block: writing its zero rows costs less than zero-filling
+        out = np.zeros((ROWS, kernel.dof))
         try:
-            kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, False)
+            kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, True)
         except TypeError:  # no compiled version for these argument types (the kernel is made for two)
             raise TypeError(NOT_READY) from None
         return out
