@@ -1,23 +1,33 @@
 """The node's and `process`'s output messages, byte for byte, against a reference recorded before the refactor.
 
-The reference (`golden/outputs.json.gz`) was recorded by this module with `RECORD_GOLDEN=1` on the code as it was
-before the feedforward pipeline moved out of the ROS layer. Both robots, every acceleration source, with and
+The references (`golden/outputs-*.json.gz`) were recorded by this module with `RECORD_GOLDEN=1` on the code as it
+was before the feedforward pipeline moved out of the ROS layer. Both robots, every acceleration source, with and
 without friction, wrench and payload: the same input stream (joints shuffled, an extra joint, a NaN message, a
 stamp that goes back) goes to a node process over DDS and, as a bag, through `robot-dynamics process`; every output
 topic's messages must be exactly the recorded ones, every field bit for bit (compared as CDR with zero padding).
 Only the external interfaces are used (the executable, its parameters file, the topics, the CLI), so the test
 survives any change inside.
 
-To re-record after an intentional change of output: `RECORD_GOLDEN=1 ./dev test test/test_golden.py`.
+numpy's last bits depend on the CPU (OpenBLAS picks its kernels per CPU, and numpy's sin and cos have AVX-512
+versions), so the model's tables, and with them every output, differ in the last bits between machines. Hence one
+recording per machine kind, each made with the same code, and named by `numerics_fingerprint()`: a hash of numpy
+results that change with those choices. The outputs must equal a recording bit for bit. On a machine whose
+fingerprint has no recording, they must still equal one within round-off (`ROUND_OFF`), with a warning saying so.
+
+To record this machine's numerics, or after an intentional change of output (then delete the others):
+`RECORD_GOLDEN=1 ./dev test test/test_golden.py`.
 """
 
 from __future__ import annotations
 
 import gzip
+import hashlib
 import json
 import os
+import platform
 import subprocess
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +48,7 @@ from bagutil import (
 )
 from conftest_ros import ros_context, ros_env  # noqa: F401 (fixtures)
 
-GOLDEN = Path(__file__).parent / "golden" / "outputs.json.gz"
+GOLDEN = Path(__file__).parent / "golden"
 RECORD = os.environ.get("RECORD_GOLDEN") == "1"
 PANDA_URI = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 NS = 1_000_000_000
@@ -46,6 +56,9 @@ T0 = 1_700_000_000 * NS
 QUANTITIES = ("effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "external", "mass_matrix")
 SOURCES = ("message", "differentiate", "zero")
 REJECT_WAIT = 0.3  # s to wait for an answer that a rejected input never gets (hang detection only)
+# The two recordings' outputs differ by at most 7.7e-16 times the message's largest value (at least 1); a machine
+# without a recording passes within ROUND_OFF of one: |a − b| ≤ ROUND_OFF · max(1, max |b|) in each message.
+ROUND_OFF = 1e-14
 
 
 def configurations() -> dict[str, dict[str, Any]]:
@@ -275,18 +288,124 @@ def test_node_and_process_outputs_are_the_recorded_ones_byte_for_byte(ros_env, r
         for q in node:
             assert node[q] == [d for _, d in offline[q][1:]], f"{key} {q}: node and process differ"  # [0]: the ping
     if RECORD:
-        GOLDEN.parent.mkdir(exist_ok=True)
-        with gzip.open(GOLDEN, "wt") as f:
-            json.dump(recorded, f, sort_keys=True)
-        pytest.skip(f"recorded {GOLDEN} (RECORD_GOLDEN=1): nothing compared")
-    with gzip.open(GOLDEN, "rt") as f:
-        golden = json.load(f)
+        path = record(recorded)
+        pytest.skip(f"recorded {path} (RECORD_GOLDEN=1): nothing compared")
+    recordings = {path.name: load(path) for path in sorted(GOLDEN.glob("outputs-*.json.gz"))}
+    assert recordings, f"no recording in {GOLDEN}"
+    found = {name: differences(recorded, r["outputs"]) for name, r in recordings.items()}
+    if any(not d for d in found.values()):
+        return  # bit for bit
+    mine = numerics_fingerprint()
+    for name, r in recordings.items():
+        assert r["fingerprint"] != mine, f"{name}, recorded on this machine's numerics: {found[name][:5]}"
+    near = {name: differences(recorded, r["outputs"], ROUND_OFF) for name, r in recordings.items()}
+    closest = min(near, key=lambda name: len(near[name]))
+    assert not near[closest], f"not within round-off of any recording; {closest}: {near[closest][:5]}"
+    warnings.warn(
+        f"test_golden: no recording for this machine's numerics ({mine}); the outputs are within round-off of "
+        f"{closest}, not bit for bit (RECORD_GOLDEN=1 on the recorded code makes one)",
+        stacklevel=1,
+    )
+
+
+def differences(recorded: dict, golden: dict, round_off: float = 0.0) -> list[str]:
+    """Where `recorded` differs from `golden`: every field equal, floats bit for bit or, given round_off, within
+    round_off · max(1, the message's largest |value|)."""
+    out = []
     for side in ("node", "process"):
-        assert sorted(recorded[side]) == sorted(golden[side])
+        if sorted(recorded[side]) != sorted(golden[side]):
+            return [f"{side}: other configurations"]
         for key in golden[side]:
-            assert sorted(recorded[side][key]) == sorted(golden[side][key]), f"{side} {key}: other topics"
+            if sorted(recorded[side][key]) != sorted(golden[side][key]):
+                out.append(f"{side} {key}: other topics")
+                continue
             for q, messages in golden[side][key].items():
                 got = recorded[side][key][q]
-                assert len(got) == len(messages), f"{side} {key} {q}: {len(got)} messages, recorded {len(messages)}"
-                different = [i for i, (a, b) in enumerate(zip(got, messages)) if a != b]
-                assert not different, f"{side} {key} {q}: messages {different[:5]} differ from the recording"
+                if len(got) != len(messages):
+                    out.append(f"{side} {key} {q}: {len(got)} messages, recorded {len(messages)}")
+                    continue
+                different = [i for i, (a, b) in enumerate(zip(got, messages)) if not same(a, b, round_off)]
+                if different:
+                    out.append(f"{side} {key} {q}: messages {different[:5]} differ from the recording")
+    return out
+
+
+def same(a: Any, b: Any, round_off: float) -> bool:
+    """Two canonical messages (or parts) equal; their float fields (hex strings) within round_off (see differences)."""
+    if a == b or round_off == 0.0:
+        return a == b
+    if isinstance(a, str) and isinstance(b, str) and len(a) == len(b) and len(a) % 16 == 0:
+        try:
+            x, y = np.frombuffer(bytes.fromhex(a)), np.frombuffer(bytes.fromhex(b))
+        except ValueError:  # a name, not an array of floats
+            return False
+        scale = max(1.0, float(np.max(np.abs(y), initial=0.0)))
+        return bool(np.all(np.abs(x - y) <= round_off * scale))
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return all(same(u, v, round_off) for u, v in zip(a, b))
+    return False
+
+
+def numerics_fingerprint() -> str:
+    """A hash of numpy results whose last bits depend on the CPU's kernels: BLAS products, LAPACK, the SIMD
+    transcendental functions. Machines with one fingerprint give the model's tables the same bits."""
+    rng = np.random.default_rng(2026)
+    h = hashlib.sha256()
+    for size in (1, 3, 7, 16, 64):
+        x = rng.uniform(-4.0, 4.0, size)
+        for f in (np.sin, np.cos, np.tan, np.exp, np.arctan):
+            h.update(f(x).tobytes())
+        h.update(np.arctan2(x, x[::-1]).tobytes())
+    for n in (3, 4, 6, 7):
+        a, b = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+        for r in (a @ b, a @ b.T, a @ b[:, 0], a[0] @ b[0], np.linalg.eigvalsh(a + a.T), np.linalg.inv(a)):
+            h.update(r.tobytes())
+    return h.hexdigest()[:16]
+
+
+def record(outputs: dict) -> Path:
+    """Write this machine's recording (outputs-<fingerprint>.json.gz), with what it was recorded on."""
+    fingerprint = numerics_fingerprint()
+    cpu = next((line.split(":", 1)[1].strip() for line in _cpuinfo() if line.startswith("model name")), "")
+    path = GOLDEN / f"outputs-{fingerprint}.json.gz"
+    GOLDEN.mkdir(exist_ok=True)
+    machine = f"{platform.machine()} {cpu}, numpy {np.__version__}"
+    with gzip.open(path, "wt") as f:
+        json.dump({"fingerprint": fingerprint, "machine": machine, "outputs": outputs}, f, sort_keys=True)
+    return path
+
+
+def _cpuinfo() -> list[str]:
+    try:
+        return Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return []
+
+
+def load(path: Path) -> dict:
+    with gzip.open(path, "rt") as f:
+        return json.load(f)
+
+
+def test_the_comparison_sees_one_bit_and_allows_round_off_only_where_asked():
+    values = np.array([1.5, -2.25, 1e-3])
+    one_ulp = np.nextafter(values, np.inf)
+    message = [[1, 2, "base"], ["j1", "j2", "j3"], values.tobytes().hex()]
+    moved = [[1, 2, "base"], ["j1", "j2", "j3"], one_ulp.tobytes().hex()]
+    renamed = [[1, 2, "base"], ["j1", "j2", "j4"], values.tobytes().hex()]
+    far = [[1, 2, "base"], ["j1", "j2", "j3"], (values + 1e-9).tobytes().hex()]
+    golden = {"node": {"k": {"torques": [message]}}, "process": {"k": {"torques": [[0, message]]}}}
+
+    def run(m: list, round_off: float = 0.0) -> list[str]:
+        return differences(
+            {"node": {"k": {"torques": [m]}}, "process": {"k": {"torques": [[0, m]]}}}, golden, round_off
+        )
+
+    assert run(message) == []
+    assert run(moved) == [
+        "node k torques: messages [0] differ from the recording",
+        "process k torques: messages [0] differ from the recording",
+    ]
+    assert run(moved, ROUND_OFF) == []
+    assert len(run(renamed, ROUND_OFF)) == 2 and len(run(far, ROUND_OFF)) == 2
+    assert numerics_fingerprint() == numerics_fingerprint()
