@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import numpy as np
 import pytest
 
 from robot_dynamics.errors import ModelError
 from robot_dynamics.sim.controller import Feedforward, Gains, clamp
+from robot_dynamics.sim.signals import Stopped, StopSignals, raise_if_stopped
 
 TIMEOUT = 0.25
 
@@ -110,3 +115,21 @@ def test_gains() -> None:
     tau, clamped = clamp(np.array([3.0, -9.0]), np.array([np.inf, 5.0]))
     np.testing.assert_array_equal(tau, [3.0, -5.0])
     assert clamped
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stop_signal_that_a_callback_swallowed_is_raised_again_after_the_spin(sig):
+    """rclpy's executor swallows an exception raised in a callback it runs: the sim must stop all the same."""
+    previous = signal.getsignal(sig)
+    with StopSignals():
+        raise_if_stopped()  # no signal yet: nothing
+        try:
+            os.kill(os.getpid(), sig)
+            time.sleep(1.0)  # the handler raises in here
+            raise AssertionError("the handler did not raise")
+        except Stopped:
+            pass  # what the executor's C++ code does with it
+        with pytest.raises(Stopped):
+            raise_if_stopped()
+    raise_if_stopped()  # outside the context: forgotten
+    assert signal.getsignal(sig) is previous

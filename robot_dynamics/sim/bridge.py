@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from robot_dynamics.sim.controller import Feedforward
+from robot_dynamics.sim.signals import raise_if_stopped
 
 NS = 1_000_000_000
 SOURCES = ("torques", "gravity", "commands")  # what the simulated controller can take its feedforward from
@@ -150,6 +151,7 @@ class Bridge:
     # ------------------------------------------------------------------ spinning
     def spin_once(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=max(0.0, timeout))
+        raise_if_stopped()
 
     def spin_until(self, done: Callable[[], bool], timeout: float, slice_s: float = 0.01) -> bool:
         """Spin until done() or `timeout` s have passed; whether done() became true."""
@@ -159,6 +161,7 @@ class Bridge:
             if left <= 0:
                 return False
             self.executor.spin_once(timeout_sec=min(slice_s, left))
+            raise_if_stopped()
         return True
 
     def close(self) -> None:

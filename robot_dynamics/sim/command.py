@@ -6,12 +6,11 @@ This module imports neither mujoco nor rclpy until the command runs, so `robot-d
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
-from types import FrameType
 
 from robot_dynamics.errors import ModelError
+from robot_dynamics.sim.signals import StopSignals
 
 DEFAULT_CASES = "pd,gravity,full,mismatch"
 
@@ -168,14 +167,6 @@ def _tuple(values: list[float] | None) -> tuple[float, ...] | None:
     return None if values is None else tuple(values)
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C: every `finally` runs, so the node is stopped."""
-
-
-def _terminate(_signum: int, _frame: FrameType | None) -> None:
-    raise Terminated()
-
-
 def run(args: argparse.Namespace) -> int:
     """Check everything, then run the comparison; exit 1 when feedforward was lost or the node failed."""
     try:
@@ -194,11 +185,8 @@ def run(args: argparse.Namespace) -> int:
         path.write_text(export_mjcf(prepared.model, timestep=1.0 / config.rate))
         print(f"wrote {path.resolve()}")
         return 0
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
+    with StopSignals():
         return _run_live(args, prepared)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _run_live(args: argparse.Namespace, prepared) -> int:
