@@ -262,7 +262,7 @@ def p2(robot: Robot, samples: int, reps: int) -> dict[str, np.ndarray]:
     def ours_batch():
         return fast.inverse_dynamics(kernel, Q, Qd, Qdd)
 
-    block = np.empty((fast.ROWS, samples, model.dof))
+    block = kernel.block(samples)
 
     def ours_batch_reused():  # the output block allocated once: what a chunked bag tool could do
         return fast.inverse_dynamics(kernel, Q, Qd, Qdd, out=block)
@@ -363,7 +363,7 @@ def main() -> None:
     print()
     print(f"P1  one sample, µs per call: median of {reps} interleaved repetitions × {calls} calls")
     print("    full   model.inverse_dynamics(q, qd, qdd).total: the public call (checks, friction, wrench, Terms)")
-    print("    kernel fast.inverse_dynamics(model.kernel, q, qd, qdd): the kernel's entry point, the (7, n) block")
+    print("    kernel fast.inverse_dynamics(model.kernel, q, qd, qdd): the kernel's entry point, its block")
     print("    pin    rnea + nonLinearEffects + computeGeneralizedGravity; inertia = rnea − nle, Coriolis = nle − g")
     print("    N=1    model.inverse_dynamics on (1, n) arrays: the batch form of the public call")
     p1_results, rows = {}, []

@@ -19,7 +19,7 @@ class Compiled(NamedTuple):
     """The kernel's tables and scratch, and the functions that take it: function(kernel, q, …)."""
 
     kernel: fast.Kernel | fast.TreeKernel
-    terms: Callable[..., Matrix]  # (kernel, q, q̇, q̈) → the (7, …) block of Terms
+    terms: Callable[..., Matrix]  # (kernel, q, q̇, q̈) → the (7, …) or (4, …) block of Terms
     mass_matrix: Callable[..., Matrix]
     tip_jacobian: Callable[..., Matrix]
     tip_pose: Callable[..., Matrix]

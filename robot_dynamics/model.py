@@ -359,7 +359,7 @@ class RobotModel:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
         zero = np.zeros_like(q)
-        return self._terms(self._kernel, q, zero, zero)[4]  # type: ignore[arg-type]
+        return Terms.of_block(self._terms(self._kernel, q, zero, zero)).external  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ internals
     def _fast(self, function: Callable[..., Matrix], q: ArrayLike) -> Matrix:

@@ -9,6 +9,7 @@ random unit axes, rotated `before`/`after` frames and physically valid, rotated 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import subprocess
 import sys
 
@@ -22,6 +23,7 @@ from robot_dynamics.dynamics import explicit, fast
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.model import Joint, RigidBody, RobotModel
 from robot_dynamics.spatial import PRISMATIC, REVOLUTE, rpy_matrix, trans, transform
+from robot_dynamics.terms import Terms
 
 RTOL = 1e-10
 
@@ -137,19 +139,34 @@ def test_public_model_call_uses_the_fast_kernel_and_agrees():
 
 
 def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
-    """fast.inverse_dynamics's rows are the model's Terms, τ added in Terms' order; `out` is filled, not replaced."""
-    model = chain_model(9, 5).with_friction(0.2, 0.1).with_wrench([1.0, 0.0, -2.0], [0.0, 0.3, 0.0])
-    for batch in (None, 70):
+    """fast.inverse_dynamics's rows are the model's Terms, τ added in Terms' order; `out` is filled, not replaced.
+
+    A plain chain (no friction, wrench or drives) has a 4-row block (D q̈, h, C, τ), written whole by the kernel's
+    copy of the pass without that work, so a fresh block and a caller's `out` agree bit for bit; a loaded chain
+    has all 7 rows, the drive row zero without drives, and its fresh block agrees with a given `out` too."""
+    plain = chain_model(9, 5)
+    loaded = plain.with_friction(0.2, 0.1).with_wrench([1.0, 0.0, -2.0], [0.0, 0.3, 0.0])
+    assert (plain.kernel.rows, loaded.kernel.rows) == (4, 7)
+    for model, batch in itertools.product((plain, loaded), (None, 70)):
         q, qd, qdd = state(9, 5, batch=batch)
         block = fast.inverse_dynamics(model.kernel, q, qd, qdd)
         terms = model.inverse_dynamics(q, qd, qdd)
-        for row, name in enumerate(("inertia", "coriolis", "gravity", "friction", "external", "drive", "total")):
+        assert block.shape[0] == model.kernel.rows
+        assert terms.names == (Terms.PLAIN_NAMES if model is plain else Terms.NAMES)
+        for row, name in enumerate(terms.names):
             np.testing.assert_array_equal(block[row], getattr(terms, name))
-        np.testing.assert_array_equal(block[6], block[0] + block[1] + block[2] + block[3] + block[4])
-        assert not block[5].any()  # no drives: the drive row stays zero and τ is the sum of the other five
+        parts = [getattr(terms, name) for name in ("inertia", "coriolis", "gravity", "friction", "external")]
+        np.testing.assert_array_equal(terms.total, parts[0] + parts[1] + parts[2] + parts[3] + parts[4])
+        assert not terms.drive.any()  # no drives: the drive term is zero and τ is the sum of the other five
+        assert terms.friction.any() == terms.external.any() == (model is loaded)
+        reference = model.inverse_dynamics(q, qd, qdd, method="explicit")
+        for name in Terms.NAMES:
+            assert_close(getattr(terms, name), getattr(reference, name), what=name)
         out = np.full_like(block, np.nan)
         assert fast.inverse_dynamics(model.kernel, q, qd, qdd, out=out) is out
-        np.testing.assert_array_equal(out, block)
+        assert out.tobytes() == block.tobytes()
+    with pytest.raises(StateError, match="output block does not fit"):  # a plain chain's block has 4 rows
+        fast.inverse_dynamics(plain.kernel, q[0], qd[0], qdd[0], out=np.empty((7, 5)))
     q = state(9, 5)[0]
     D = np.empty((5, 5))
     assert fast.mass_matrix(model.kernel, q, out=D) is D and np.array_equal(D, model.mass_matrix(q))
@@ -183,16 +200,19 @@ def test_feedforward_kernel_adds_friction_and_the_wrench_as_the_reference_does(f
 
 
 def test_feedforward_batch_rows_are_the_single_results_bit_for_bit():
-    """The bag tools rely on it: a batch through the thread pool gives each row exactly the node's numbers."""
-    model = chain_model(13, 7).with_friction(0.2, 0.6, smoothing=0.02)
-    model = model.with_wrench([1.0, 2.0, -3.0], [0.1, -0.2, 0.3], frame="tip")
+    """The bag tools rely on it: a batch through the thread pool gives each row exactly the node's numbers, for a
+    loaded chain and for a plain one (its 4-row block)."""
+    plain = chain_model(13, 7)
+    loaded = plain.with_friction(0.2, 0.6, smoothing=0.02).with_wrench([1.0, 2.0, -3.0], [0.1, -0.2, 0.3], frame="tip")
     Q, Qd, Qdd = state(13, 7, batch=300)  # above the parallel threshold
-    batch = model.inverse_dynamics(Q, Qd, Qdd)
-    for i in (0, 1, 150, 299):
-        row = model.inverse_dynamics(Q[i], Qd[i], Qdd[i])
-        for name in ("inertia", "coriolis", "gravity", "friction", "external", "total"):
-            assert getattr(batch, name)[i].tobytes() == getattr(row, name).tobytes(), (i, name)
-    np.testing.assert_array_equal(model.external_term(Q)[150], batch.external[150])
+    for model in (plain, loaded):
+        batch = model.inverse_dynamics(Q, Qd, Qdd)
+        for i in (0, 1, 150, 299):
+            row = model.inverse_dynamics(Q[i], Qd[i], Qdd[i])
+            for name in Terms.NAMES:
+                assert getattr(batch, name)[i].tobytes() == getattr(row, name).tobytes(), (i, name)
+        np.testing.assert_array_equal(model.external_term(Q)[150], batch.external[150])
+    assert not plain.external_term(Q).any()
 
 
 def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
@@ -209,9 +229,11 @@ def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
         fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(7), np.zeros((3, 3)))
     k = model.kernel
     with pytest.raises(ModelError, match=r"Kernel.loads must be a C-contiguous float64 array of shape \(44,\)"):
-        fast.Kernel(k.links, k.loads[:-3].copy(), k.work, k.chunk_work, k.dof)
+        fast.Kernel(k.links, k.loads[:-3].copy(), k.work, k.chunk_work, k.dof, k.rows)
     with pytest.raises(ModelError, match=r"Kernel.work must be"):
-        fast.Kernel(k.links, k.loads, np.zeros((2, k.work.shape[1])), k.chunk_work, k.dof)
+        fast.Kernel(k.links, k.loads, np.zeros((2, k.work.shape[1])), k.chunk_work, k.dof, k.rows)
+    with pytest.raises(ModelError, match=r"Kernel.rows must be 4 for these loads"):
+        fast.Kernel(k.links, k.loads, k.work, k.chunk_work, k.dof, 7)
 
 
 # ====================================================================== batches

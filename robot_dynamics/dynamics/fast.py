@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.dynamics.kernels import LINK_COLUMNS, ROWS, WORK_COLUMNS, load_size
+from robot_dynamics.dynamics.kernels import LINK_COLUMNS, PLAIN_ROWS, ROWS, WORK_COLUMNS, load_size
 from robot_dynamics.dynamics.tables import chain_tables, tree_tables
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.states import ready3
@@ -67,6 +67,8 @@ class Kernel:
 
     links (n, 27) and loads (23 + 7n,) as kernels/layout.py lays them out; work (n, 22) for a single state or a
     one-thread batch, chunk_work (chunks, n, 22) for the pieces of a parallel batch. Only the scratch is ever written.
+    rows: the output block's rows, kernels.block_rows of the loads (PLAIN_ROWS for a chain without friction, wrench
+    and drives, ROWS otherwise).
     """
 
     links: Matrix
@@ -74,6 +76,7 @@ class Kernel:
     work: Matrix
     chunk_work: Matrix
     dof: int
+    rows: int
 
     def __post_init__(self) -> None:
         n = self.dof
@@ -82,6 +85,8 @@ class Kernel:
         for name, a, shape in zip(("links", "loads", "work", "chunk_work"), arrays, expected):
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == shape):
                 raise ModelError(f"Kernel.{name} must be a C-contiguous float64 array of shape {shape}")
+        if self.rows != kernels.block_rows(self.loads, n):
+            raise ModelError(f"Kernel.rows must be {kernels.block_rows(self.loads, n)} for these loads")
 
     @classmethod
     def of(
@@ -90,7 +95,14 @@ class Kernel:
         """The kernel of a chain with its loads (see tables.chain_tables), with fresh scratch."""
         links, loads = chain_tables(chain, friction, wrench, drives)
         n = chain.dof
-        return cls(links, loads, np.zeros((n, WORK_COLUMNS)), np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS)), n)
+        work, chunk_work = np.zeros((n, WORK_COLUMNS)), np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS))
+        return cls(links, loads, work, chunk_work, n, kernels.block_rows(loads, n))
+
+    def block(self, *samples: int) -> Matrix:
+        """A new output block (rows, *samples, n): uninitialised for a plain chain, whose kernel writes all of it;
+        zero-filled otherwise, so that the kernels need not write the rows of loads the chain does not have."""
+        shape = (self.rows, *samples, self.dof)
+        return np.empty(shape) if self.rows == PLAIN_ROWS else np.zeros(shape)
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,21 +158,26 @@ class TreeKernel:
 
 
 def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None = None) -> Matrix:
-    """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n).
+    """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n);
+    a plain chain's (kernel.rows = 4) rows are (D q̈, h, C, τ), the other three being exactly 0.
 
-    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape). A new block is made
-    zero-filled, so that the kernels need not write the rows of loads the chain does not have.
+    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape); else `kernel.block`.
     """
-    if out is None and getattr(q, "ndim", 0) == 1:  # one state: the public call's path, kept short
-        out = np.zeros((ROWS, kernel.dof))
-        try:
-            kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, True)
-        except TypeError:  # no compiled version for these argument types (the kernel is made for two)
-            raise TypeError(NOT_READY) from None
-        return out
+    if out is None:  # the public call's path for one state or a small batch, kept short
+        ndim = getattr(q, "ndim", 0)
+        if ndim == 1:
+            out = np.empty((kernel.rows, kernel.dof))
+        elif ndim == 2 and len(q) < _PARALLEL_MIN_SAMPLES:
+            out = np.empty((kernel.rows, len(q), kernel.dof))
+        if out is not None:
+            try:  # not zeroed: the kernel writes every row, which for so few samples costs less than zeroing
+                kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, False)
+            except TypeError:  # no compiled version for these argument types (the kernel is made for two)
+                raise TypeError(NOT_READY) from None
+            return out
     zeroed = out is None
-    if out is None:  # for anything but (N, n) arrays of states, the kernel refuses the call below
-        out = np.zeros((ROWS, len(q), kernel.dof))
+    if zeroed:  # for anything but (N, n) arrays of states, the kernel refuses the call below
+        out = kernel.block(len(q))
     else:
         _check_out(out)
     if out.ndim == 3 and out.shape[1] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:

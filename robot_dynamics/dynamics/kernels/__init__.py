@@ -45,12 +45,13 @@ from robot_dynamics.dynamics.kernels.layout import (  # noqa: E402
     LOAD_TIP,
     LOAD_WRENCH,
     MASS,
+    PLAIN_ROWS,
     ROWS,
     SIGMA,
     WORK_COLUMNS,
     load_size,
 )
-from robot_dynamics.dynamics.kernels.terms import inverse_dynamics, inverse_dynamics_parallel  # noqa: E402
+from robot_dynamics.dynamics.kernels.terms import block_rows, inverse_dynamics, inverse_dynamics_parallel  # noqa: E402
 from robot_dynamics.dynamics.kernels.trees import (  # noqa: E402
     tree_inverse_dynamics,
     tree_inverse_dynamics_parallel,
@@ -74,9 +75,11 @@ __all__ = [
     "LOAD_TIP",
     "LOAD_WRENCH",
     "MASS",
+    "PLAIN_ROWS",
     "ROWS",
     "SIGMA",
     "WORK_COLUMNS",
+    "block_rows",
     "inverse_dynamics",
     "inverse_dynamics_parallel",
     "load_size",

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from robot_dynamics.dynamics.kernels.layout import ROWS
 from robot_dynamics.errors import StateError
 
 
@@ -20,11 +19,11 @@ def _all_finite(x):
 
 
 @njit(cache=True)
-def _check_states(n, q, qd, qdd, out):
-    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (ROWS, …, n)."""
+def _check_states(n, q, qd, qdd, out, rows):
+    """Raise StateError unless q, q̇, q̈ are finite and share a shape (…, n) that fits out (rows, …, n)."""
     if q.shape != qd.shape or q.shape != qdd.shape or q.shape[-1] != n:
         raise StateError("q, qd and qdd must share a shape (n,) or (N, n), n the chain's number of joints")
-    if out.shape[0] != ROWS or out.shape[1:] != q.shape:
+    if out.shape[0] != rows or out.shape[1:] != q.shape:
         raise StateError("the output block does not fit the states")
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(qdd)):
         raise StateError("q, qd or qdd contains NaN or Inf")

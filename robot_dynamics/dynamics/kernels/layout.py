@@ -50,6 +50,10 @@ WORK_COLUMNS = 22
 # Rows of the inverse-dynamics output block: D q̈, h, C, τ_f, Jᵀw, τ_drive and their sum τ.
 ROW_INERTIA, ROW_CORIOLIS, ROW_GRAVITY, ROW_FRICTION, ROW_EXTERNAL, ROW_DRIVE, ROW_TOTAL = range(7)
 ROWS = 7
+# A plain chain's block (no friction, no wrench, no drives: those terms are exactly 0) holds only D q̈, h, C and τ,
+# in rows 0-2 as above and τ in row PLAIN_TOTAL: a large batch then allocates and writes 4/7 of the memory.
+PLAIN_TOTAL = 3
+PLAIN_ROWS = 4
 
 
 def load_size(n: int) -> int:

@@ -1,8 +1,9 @@
 """The terms' kernels: D q̈, h, C, τ_f, Jᵀw, τ_drive and τ of one state or a batch, one thread or the pool.
 
 Each sample is one forward pass (mode TERMS) and one backward pass that sums the wrenches over j ≥ i and adds the
-friction, the external wrench and the drives as it goes. `inverse_dynamics` is compiled when this module is
-imported, for its two C-contiguous layouts only; the parallel kernel compiles (or loads) at its first call.
+friction, the external wrench and the drives as it goes; a plain chain's block has only the rows D q̈, h, C and τ.
+`inverse_dynamics` is compiled when this module is imported, for its two C-contiguous layouts only; the parallel
+kernel compiles (or loads) at its first call.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from robot_dynamics.dynamics.kernels.layout import (
     LOAD_GRAVITY,
     LOAD_TIP,
     LOAD_WRENCH,
+    PLAIN_ROWS,
+    PLAIN_TOTAL,
     ROW_CORIOLIS,
     ROW_DRIVE,
     ROW_EXTERNAL,
@@ -28,6 +31,7 @@ from robot_dynamics.dynamics.kernels.layout import (
     ROW_GRAVITY,
     ROW_INERTIA,
     ROW_TOTAL,
+    ROWS,
     TERMS,
     WORK_CORIOLIS,
     WORK_FIRST,
@@ -39,22 +43,27 @@ from robot_dynamics.dynamics.kernels.layout import (
 
 
 @njit(cache=True, inline="always")
-def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
+def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed, plain):
     """out[:, s] ← D q̈ = ⟨Σ_{j≥i} A_j P_j, Δ_i⟩, h = ⟨Σ_{j≥i} V_j P_j, Δ_i⟩, C = −ḡ Δ_i Σ_{j≥i} m_j T_j r̄_j,
     τ_f, Jᵀw, τ_drive and τ = D q̈ + h + C + τ_f + Jᵀw + τ_drive (added in that order, as Terms adds them).
 
     `zeroed`: `out` came zero-filled, so the rows of a load the chain does not have (no friction, no wrench, no
-    drives) are left as they are: a large batch's untouched pages then cost nothing."""
+    drives) are left as they are. `plain`: the chain has none of those loads and `out` is its 4-row block (D q̈, h,
+    C, τ: layout.PLAIN_ROWS); a constant at each call site, so that the compiler leaves their work out of that copy
+    of the pass."""
     M = _forward_pass(links, q, qd, qdd, s, work, TERMS)
     g = (loads[LOAD_GRAVITY], loads[LOAD_GRAVITY + 1], loads[LOAD_GRAVITY + 2])
-    with_wrench, f, m = _wrench_on_base(M, loads)
-    p = _tip_point(M, loads)
     zero = (0.0, 0.0, 0.0)
     na, fa, nc, fc, y = zero, zero, zero, zero, zero
     mass = 0.0
     n = links.shape[0]
-    write_friction = not zeroed or _has_friction(loads, n)
-    driven = loads[LOAD_DRIVEN] != 0.0
+    with_wrench, f, m, p = False, zero, zero, zero
+    write_friction = driven = False
+    if not plain:
+        with_wrench, f, m = _wrench_on_base(M, loads)
+        p = _tip_point(M, loads)
+        write_friction = not zeroed or _has_friction(loads, n)
+        driven = loads[LOAD_DRIVEN] != 0.0
     for k in range(n - 1, -1, -1):  # the backward running sums over j ≥ i
         omega, v = _load(work, k, WORK_OMEGA), _load(work, k, WORK_V)
         na, fa = _add(na, _load(work, k, WORK_INERTIA)), _add(fa, _load(work, k, WORK_INERTIA + 3))
@@ -63,7 +72,7 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
         inertia = _dot(na, omega) + _dot(fa, v)  # ⟨(n, f), Δ_k⟩ = n·ω + f·v
         coriolis = _dot(nc, omega) + _dot(fc, v)
         gravity = -_dot(g, _axpy(mass, v, _cross(omega, y)))  # −ḡ Δ_k (y, m̄)
-        friction = _friction(loads, k, _at(qd, s, k))
+        friction = 0.0 if plain else _friction(loads, k, _at(qd, s, k))
         external = 0.0
         if with_wrench:  # Jᵀw = (v_k + ω_k × p)·f + ω_k·m, p the tip origin
             external = _dot(_add(v, _cross(omega, p)), f) + _dot(omega, m)
@@ -81,7 +90,23 @@ def _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed):
             total = total + drive
         elif not zeroed:
             _put(out, ROW_DRIVE, s, k, 0.0)
-        _put(out, ROW_TOTAL, s, k, total)
+        _put(out, PLAIN_TOTAL if plain else ROW_TOTAL, s, k, total)
+
+
+@njit(cache=True)
+def block_rows(loads, n):
+    """The rows of the chain's output block: PLAIN_ROWS for a plain chain (see _is_plain), ROWS otherwise."""
+    return PLAIN_ROWS if _is_plain(loads, n) else ROWS
+
+
+@njit(cache=True, inline="always")
+def _is_plain(loads, n):
+    """Whether the chain has no friction, no external wrench and no drives (τ_f, Jᵀw and τ_drive exactly 0)."""
+    w = LOAD_WRENCH
+    for i in range(6):
+        if loads[w + i] != 0.0:
+            return False
+    return loads[LOAD_DRIVEN] == 0.0 and not _has_friction(loads, n)
 
 
 @njit(cache=True, inline="always")
@@ -140,9 +165,15 @@ def _wrench_on_base(M, loads):
 
 @njit(cache=True)
 def _samples_into(links, loads, q, qd, qdd, out, work, start, stop, zeroed):
-    """Samples start..stop−1 of a batch; a call, not inlined, so that parfors never analyses the pass."""
-    for s in range(start, stop):
-        _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
+    """Samples start..stop−1 of a batch; a call, not inlined, so that parfors never analyses the pass. A plain chain
+    (no friction, wrench or drives: most chains), whose block has 4 rows, takes a copy of the pass compiled without
+    that work, chosen once per call instead of per sample and joint."""
+    if out.shape[0] == PLAIN_ROWS:
+        for s in range(start, stop):
+            _sample_into(links, loads, q, qd, qdd, s, out, work, True, True)
+    else:
+        for s in range(start, stop):
+            _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed, False)
 
 
 _C1, _C2, _C3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
@@ -158,16 +189,16 @@ _C1, _C2, _C3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, :
     cache=True,
 )
 def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
-    """out (7, n) ← the terms of one state (n,), or out (7, N, n) ← those of N states (N, n), one thread."""
-    _check_states(links.shape[0], q, qd, qdd, out)
-    for s in range(1 if q.ndim == 1 else q.shape[0]):
-        _sample_into(links, loads, q, qd, qdd, s, out, work, zeroed)
+    """out (rows, n) ← the terms of one state (n,), or out (rows, N, n) ← those of N states (N, n), one thread;
+    rows is block_rows: 4 for a plain chain, else 7."""
+    _check_states(links.shape[0], q, qd, qdd, out, block_rows(loads, links.shape[0]))
+    _samples_into(links, loads, q, qd, qdd, out, work, 0, 1 if q.ndim == 1 else q.shape[0], zeroed)
 
 
 @njit(cache=True, parallel=True)
 def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks, zeroed):
-    """out (7, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
-    _check_states(links.shape[0], q, qd, qdd, out)
+    """out (rows, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
+    _check_states(links.shape[0], q, qd, qdd, out, block_rows(loads, links.shape[0]))
     N = q.shape[0]
     for c in prange(chunks):
         start, stop = c * N // chunks, (c + 1) * N // chunks

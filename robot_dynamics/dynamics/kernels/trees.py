@@ -85,6 +85,7 @@ def _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, o
             partial[:, a:b],
             work[a:b],
             False,
+            False,
         )
     for k in range(n):
         for row in range(ROWS):
@@ -122,7 +123,7 @@ def _tree_samples_into(links, bounds, path_loads, coords, loads, q, qd, qdd, out
 @njit(cache=True)
 def tree_inverse_dynamics(links, bounds, path_loads, coords, loads, work, states, partial, q, qd, qdd, out):
     """out (7, n) ← the terms of one state (n,), or out (7, N, n) ← those of N states (N, n), one thread."""
-    _check_states(_tree_dof(loads), q, qd, qdd, out)
+    _check_states(_tree_dof(loads), q, qd, qdd, out, ROWS)
     for s in range(1 if q.ndim == 1 else q.shape[0]):
         _tree_sample_into(links, bounds, path_loads, coords, loads, q, qd, qdd, s, out, work, states, partial)
 
@@ -132,7 +133,7 @@ def tree_inverse_dynamics_parallel(
     links, bounds, path_loads, coords, loads, chunk_work, chunk_states, chunk_partial, q, qd, qdd, out, chunks
 ):
     """out (7, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
-    _check_states(_tree_dof(loads), q, qd, qdd, out)
+    _check_states(_tree_dof(loads), q, qd, qdd, out, ROWS)
     N = q.shape[0]
     for c in prange(chunks):
         start, stop = c * N // chunks, (c + 1) * N // chunks
