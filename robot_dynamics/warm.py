@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,23 @@ MIMIC_URDF = """<robot name="warm">
 </robot>"""
 
 
+def warm_node_path(model: Any, settings: Any = None, mass_matrix: bool = False) -> None:
+    """One input through a throwaway pipeline of the node's (its full path, then the compiled shortcut when the
+    settings allow it), and D(q) if asked: numba's compile, or its cache load, happens now, not on the first input."""
+    from robot_dynamics.cdr.encode import jointstates
+    from robot_dynamics.feedforward.acceleration import Differentiator
+    from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+
+    z = np.zeros((1, model.dof))
+    raw = jointstates(np.ones(1, np.int64), model.joint_names, position=z, velocity=z, effort=z).rows()[0].tobytes()
+    pipeline = FeedforwardPipeline(model, settings=settings)
+    pipeline.evaluate_serialized(raw)
+    pipeline.shortcut(raw, terms=True)
+    Differentiator(1.0, model.dof).update_one(0, z[0])
+    if mass_matrix:
+        model.mass_matrix(z[0])
+
+
 def warm_up() -> list[str]:
     """Call each compiled kernel with the argument types of its real callers; the names of what was compiled."""
     from robot_dynamics.cdr.decode import decode_jointstates
@@ -34,6 +52,7 @@ def warm_up() -> list[str]:
     from robot_dynamics.sources import default_model_path, load_model
 
     model = load_model(default_model_path())
+    warm_node_path(model)
     n = model.dof
     loaded = model.with_friction(0.1, 0.2).with_wrench([1.0, 0.0, 0.0])
     for rows in (None, 4, 256):  # one state; a batch too small for the thread pool; one that uses it
@@ -41,7 +60,7 @@ def warm_up() -> list[str]:
         z = np.zeros(shape)
         for m in (model, loaded):
             terms = m.inverse_dynamics(z, z, z)
-            fast.inverse_dynamics(m.kernel, z, z, z, out=np.zeros((fast.ROWS, *shape)))
+            fast.inverse_dynamics(m.kernel, z, z, z, out=m.kernel.block(*shape[:-1]))
         model.mass_matrix(z)
         model.tip_jacobian(z)
         model.tip_pose(z)
@@ -68,6 +87,7 @@ def warm_up() -> list[str]:
         "differentiator",
         "finite-rows screen",
         "cdr decoder",
+        "the node's shortcut",
     ]
 
 

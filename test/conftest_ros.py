@@ -161,3 +161,11 @@ def probe(ros_context: Any) -> Iterator[Probe]:
     p = Probe(ros_context, name=f"probe_{os.getpid()}_{time.monotonic_ns() % 10**6}")
     yield p
     p.close()
+
+
+@pytest.fixture(scope="module", name="probe")
+def module_probe(request: pytest.FixtureRequest, ros_context: Any) -> Iterator[Probe]:
+    """`probe`, one for the whole test module (import `module_probe` instead of `probe`), named after the module."""
+    p = Probe(ros_context, name=f"{request.module.__name__.rpartition('.')[2]}_probe")
+    yield p
+    p.close()

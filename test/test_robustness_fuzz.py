@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest_ros import CONFIG, DEADLINE, Probe, RosEnv, ros_context, ros_env  # noqa: F401 (fixtures)
+from conftest_ros import CONFIG, DEADLINE, Probe, RosEnv, module_probe, ros_context, ros_env  # noqa: F401 (fixtures)
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
@@ -87,13 +87,6 @@ RAW = st.one_of(st.binary(min_size=1, max_size=256), mutated(), joint_state())
 
 
 # ---------------------------------------------------------------------------------------------- the node
-@pytest.fixture(scope="module")
-def probe(ros_context) -> Iterator[Probe]:
-    p = Probe(ros_context, name="test_robustness_fuzz_probe")
-    yield p
-    p.close()
-
-
 @pytest.fixture(scope="module")
 def node(ros_env: RosEnv) -> Iterator[ManagedProcess]:
     args = [

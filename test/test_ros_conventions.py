@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest_ros import CONFIG, Probe, ros_context, ros_env  # noqa: F401 (fixtures)
+from conftest_ros import CONFIG, Probe, module_probe, ros_context, ros_env  # noqa: F401 (fixtures)
 from test_ros_node import NS, TOL, Wire, start_node
 
 from robot_dynamics import RobotModel, load_model
@@ -100,13 +100,6 @@ class SimWire(Wire):
 
     def log_count(self, needle: str) -> int:
         return self.process.output().count(needle)
-
-
-@pytest.fixture(scope="module")
-def probe(ros_context) -> Iterator[Probe]:
-    p = Probe(ros_context, name="test_ros_conventions_probe")
-    yield p
-    p.close()
 
 
 @pytest.fixture(scope="module")

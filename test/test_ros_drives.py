@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from conftest_ros import CONFIG, DEADLINE, Probe, ros_context, ros_env  # noqa: F401 (fixtures)
+from conftest_ros import CONFIG, DEADLINE, Probe, module_probe, ros_context, ros_env  # noqa: F401 (fixtures)
 from test_ros_node import TOL, Wire, assert_outputs_equal_core, start_node
 
 from robot_dynamics import RobotModel, load_model
@@ -22,13 +22,6 @@ STATE = (JOINTS, [0.1, 0.7, -0.4, 0.3, 0.2, -0.5], [0.5, -0.8, 0.6, 1.2, -1.0, 0
 
 class DriveWire(Wire):
     TERMS = (*Wire.TERMS, "drive")
-
-
-@pytest.fixture(scope="module")
-def probe(ros_context) -> Iterator[Probe]:
-    p = Probe(ros_context, name="test_ros_drives_probe")
-    yield p
-    p.close()
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest_ros import CONFIG, DEADLINE, Probe, RosEnv, ros_context, ros_env  # noqa: F401 (fixtures)
+from conftest_ros import CONFIG, DEADLINE, Probe, RosEnv, module_probe, ros_context, ros_env  # noqa: F401 (fixtures)
 
 from robot_dynamics import RobotModel, load_model
 from robot_dynamics.ros.diagnostics import values_of
@@ -231,13 +231,6 @@ def start_node(ros_env: RosEnv, name: str, ros_args: list[str], extra_args: tupl
 
 
 # ---------------------------------------------------------------------------------------------- fixtures
-@pytest.fixture(scope="module")
-def probe(ros_context) -> Iterator[Probe]:
-    p = Probe(ros_context, name="test_ros_node_probe")
-    yield p
-    p.close()
-
-
 @pytest.fixture(scope="module")
 def arm_model() -> RobotModel:
     return load_model(default_model_path())
@@ -468,6 +461,7 @@ def test_diagnostics_content(arm, arm_model):
     for key in (
         "messages received",
         "messages processed",
+        "messages through the shortcut",
         "rejected",
         "effort-limit clamps",
         "clamped: joint1",

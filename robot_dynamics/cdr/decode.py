@@ -217,6 +217,11 @@ class JointStateReader:
         self._stamp = _STAMP
         self._f8 = _F8
 
+    @property
+    def layout(self) -> JointStateLayout | None:
+        """The layout of the last message read."""
+        return self._layout
+
     def read(self, raw: bytes) -> JointStateValues:
         """The message's values; CdrError if `raw` is not a plain CDR JointState."""
         layout = self._layout

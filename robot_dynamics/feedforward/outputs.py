@@ -110,6 +110,7 @@ OUTPUTS = (
 BY_QUANTITY = {o.quantity: o for o in OUTPUTS}
 EFFORT_COMMANDS = BY_QUANTITY["effort_commands"]
 JOINT_TRAJECTORY_OUTPUT = BY_QUANTITY["joint_trajectory"]
+ALL_TERMS = BY_QUANTITY["terms"]
 PER_INPUT = tuple(o for o in OUTPUTS if o.when is not When.TRAJECTORY)  # one message per JointState input
 
 

@@ -38,8 +38,9 @@ from robot_dynamics.feedforward.checks import (
     undecodable,
 )
 from robot_dynamics.feedforward.evaluation import BatchEvaluation, Evaluation, Index, Vector
-from robot_dynamics.feedforward.outputs import TERMS, Output, published
+from robot_dynamics.feedforward.outputs import TERMS, Encoder, Output, published
 from robot_dynamics.feedforward.settings import PipelineSettings
+from robot_dynamics.feedforward.shortcut import CommandShortcut
 from robot_dynamics.model import RobotModel
 from robot_dynamics.terms import Terms
 
@@ -63,6 +64,8 @@ class FeedforwardPipeline:
         self._lateness = Lateness()
         self._model = model
         self._limits_for(model)
+        self._encoder = Encoder(self.joint_names)  # the shortcut's templates
+        self._shortcut = self._new_shortcut()
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -75,6 +78,10 @@ class FeedforwardPipeline:
             raise ValueError("a replacement model must have the same joints")
         self._model = model
         self._limits_for(model)
+        self._shortcut = self._new_shortcut()
+
+    def _new_shortcut(self) -> CommandShortcut | None:
+        return CommandShortcut.of(self._model, self._settings, self.out, self._limits, self._encoder)
 
     def _limits_for(self, model: RobotModel) -> None:
         # Kept, not recomputed per input: the 1 kHz path would otherwise pay for them every time.
@@ -94,6 +101,7 @@ class FeedforwardPipeline:
         if settings.cutoff_hz != old.cutoff_hz or settings.acceleration_source != old.acceleration_source:
             # A new filter or a new source: the old filter state describes a different signal.
             self._differentiator = Differentiator(settings.cutoff_hz, self._model.dof)
+        self._shortcut = self._new_shortcut()
 
     def outputs(self, mass_matrix: bool, live: bool = True) -> tuple[Output, ...]:
         """The outputs this model publishes, effort_commands first; `live`: the node's (else a bag's)."""
@@ -117,7 +125,17 @@ class FeedforwardPipeline:
             values = self._reader.read(raw)
         except CdrError as exc:
             return undecodable(len(raw), str(exc))
-        return self.evaluate_one(values, now_ns)
+        result = self.evaluate_one(values, now_ns)
+        layout = self._reader.layout
+        if self._shortcut is not None and layout is not None and isinstance(result, Evaluation):
+            self._shortcut.learn(raw, layout, self.matcher)
+        return result
+
+    def shortcut(self, raw: bytes, terms: bool = False) -> tuple[bytes, bytes | None] | None:
+        """The effort_commands message of a serialized JointState (and, with `terms`, its ~/terms message), bit for
+        bit what `evaluate_serialized` and the encoder give, in one compiled call — or None: that input (or these
+        settings) needs `evaluate_serialized` (feedforward.shortcut)."""
+        return None if self._shortcut is None else self._shortcut.messages(raw, terms)
 
     def evaluate_one(self, values: JointStateValues, now_ns: int | None = None) -> Evaluation | Rejection:
         """Check, match, find q̈, compute every term; `now_ns` (the node's clock) is needed for max_input_age and

@@ -10,6 +10,7 @@ import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,6 +71,7 @@ class Counts:
 
     received: int = 0
     processed: int = 0
+    shortcut: int = 0  # of them through the compiled shortcut (feedforward.shortcut)
     rejected: Counter[Reason] = field(default_factory=Counter)
     clamped_messages: int = 0
     clamped_joints: Counter[str] = field(default_factory=Counter)
@@ -102,10 +104,14 @@ class NodeStatistics:
         self.counts.rejected[rejection.reason] += 1
         self.counts.last_rejection = rejection
 
-    def processed(self, clamped: NDArray[np.bool_], compute_ns: int, callback_ns: int) -> None:
+    def processed(self, clamped: NDArray[np.bool_] | None, compute_ns: int, callback_ns: int) -> None:
+        """One processed input; `clamped`, which joints its command clamped (None: one the shortcut took, which
+        never clamps)."""
         self.counts.processed += 1
         self.last_processed_ns = time.monotonic_ns()
-        if clamped.any():
+        if clamped is None:
+            self.counts.shortcut += 1
+        elif clamped.any():
             self.counts.clamped_messages += 1
             for k in np.flatnonzero(clamped):
                 self.counts.clamped_joints[self.joint_names[k]] += 1
@@ -159,6 +165,7 @@ class NodeStatistics:
             ("callback time p99 (us)", us(callback, 1)),
             ("messages received", str(c.received)),
             ("messages processed", str(c.processed)),
+            ("messages through the shortcut", str(c.shortcut)),
             ("rejected", str(c.rejected_total)),
         ]
         pairs += [(f"rejected: {reason.value}", str(c.rejected[reason])) for reason in Reason]
@@ -167,6 +174,18 @@ class NodeStatistics:
         pairs.append(("clamped messages", str(c.clamped_messages)))
         pairs += [(f"clamped: {name}", str(c.clamped_joints[name])) for name in self.joint_names]
         return level, message, pairs
+
+
+def settings_summary(c: Any) -> str:
+    """The runtime settings of a node configuration (ros.config), in one line of /diagnostics."""
+    cutoff = f" (cut-off {c.differentiation.cutoff_frequency:g} Hz)" if c.acceleration_source == "differentiate" else ""
+    return (
+        f"acceleration_source {c.acceleration_source}{cutoff}"
+        f", clamp_to_effort_limits {str(c.clamp_to_effort_limits).lower()}, max_input_age {c.max_input_age:g} s"
+        f", max_input_delay {c.max_input_delay:g} s"
+        f", terms_decimation {c.terms_decimation}, executor {c.executor}"
+        f", command_terms {'+'.join(c.settings().command_terms)}"
+    )
 
 
 def diagnostic_array(

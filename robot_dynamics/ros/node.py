@@ -36,10 +36,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.feedforward.acceleration import Differentiator
 from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.evaluation import Evaluation
 from robot_dynamics.feedforward.outputs import (
+    ALL_TERMS,
     EFFORT_COMMANDS,
     INPUT_TOPIC,
     ROBOT_DESCRIPTION_TOPIC,
@@ -50,7 +50,7 @@ from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 from robot_dynamics.model import RobotModel
 from robot_dynamics.ros.config import configure, declare
 from robot_dynamics.ros.declaration import ConfigError
-from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, diagnostic_array
+from robot_dynamics.ros.diagnostics import NodeStatistics, Throttle, diagnostic_array, settings_summary
 from robot_dynamics.ros.executable import EXECUTABLE
 from robot_dynamics.ros.executable import parser as executable_parser
 from robot_dynamics.ros.messages import MESSAGE_CLASSES, rcl_message
@@ -59,6 +59,7 @@ from robot_dynamics.ros.parameters import DEFAULT_DEPTH, RUNTIME, unknown
 from robot_dynamics.ros.running import EXIT_CONFIG_ERROR, StopRequest, make_executor, shut_down, spin_until_stopped
 from robot_dynamics.ros.timeout import CommandTimeout
 from robot_dynamics.ros.trajectory import TrajectoryAnnotator
+from robot_dynamics.warm import warm_node_path
 
 NODE_NAME = "inverse_dynamics"
 WARNING_PERIOD_NS = 1_000_000_000  # throttled warnings: at most one per reason per second
@@ -93,9 +94,11 @@ class InverseDynamicsNode(Node):
         self._output_publishers: dict[str, Publisher] = {}  # output quantity → publisher, created once configured
         self._rest: tuple[tuple[Output, Publisher], ...] = ()  # the published outputs after effort_commands
         self._matched: tuple[tuple[Output, Publisher], ...] = ()  # those of them with a subscriber, looked up
+        self._terms_only = False  # whether ~/terms is the only one of them
         self._next_match_check_ns = 0  # every MATCH_CHECK_PERIOD_NS, not per input: each lookup goes into DDS
         self._description: str | None = None
-        self.last_evaluation: Evaluation | None = None  # the last processed input (the timeout policies use it)
+        # The last processed input and its Evaluation (None when the shortcut took it: see last_evaluation).
+        self._last: tuple[bytes | None, Evaluation | None] = (None, None)
         self._timeout = CommandTimeout(self)
         self._trajectories: TrajectoryAnnotator | None = None
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -124,7 +127,7 @@ class InverseDynamicsNode(Node):
             pipeline = FeedforwardPipeline(model, config.joints or (), config.settings())
         except ValueError as exc:
             raise ConfigError(f"parameter {exc}") from None
-        _warm_up(model, config.publish_mass_matrix)
+        warm_node_path(model, config.settings(), config.publish_mass_matrix)
         for text in loaded.warnings:  # what loads but is suspect (an unphysical inertia): once each, at start-up
             self.get_logger().warn(f"model: {text}")
         self._loaded, self._pipeline = loaded, pipeline
@@ -177,6 +180,7 @@ class InverseDynamicsNode(Node):
 
     def _refresh_matched(self) -> None:
         self._matched = tuple((o, p) for o, p in self._rest if p.get_subscription_count())
+        self._terms_only = [o for o, _ in self._matched] == [ALL_TERMS]  # what the shortcut can serve too
 
     def _on_robot_description(self, msg: String) -> None:
         if self._pipeline is None:
@@ -192,32 +196,53 @@ class InverseDynamicsNode(Node):
 
     # ------------------------------------------------------------------ the 1 kHz path
     def _on_joint_state(self, raw: bytes) -> None:
-        """Decode, check, compute, publish effort_commands first (the latency that matters), then everything else."""
+        """Decode, check, compute, publish effort_commands first (the latency that matters), then everything else:
+        through the pipeline's compiled shortcut (the same bytes) when nothing but ~/terms is due, else in full."""
         t0 = time.perf_counter_ns()
         stats, pipeline = self.stats, self._pipeline
         assert pipeline is not None  # subscribed only once it exists
         stats.received()
         try:
-            timed = pipeline.settings.max_input_age > 0.0 or pipeline.settings.max_input_delay > 0.0
-            now_ns = self.get_clock().now().nanoseconds if timed else None
-            result = pipeline.evaluate_serialized(raw, now_ns)
-            if isinstance(result, Rejection):
-                self._reject(result)
-                return
-            self._effort_commands.publish(self._encoder.one(EFFORT_COMMANDS, result))
+            due = self._terms_countdown <= 1 and self._matched  # the rest go out with this input
+            taken = None if due and not self._terms_only else pipeline.shortcut(raw, terms=bool(due))
+            message, terms = taken or (None, None)
+            result = None
+            if message is None:
+                timed = pipeline.settings.max_input_age > 0.0 or pipeline.settings.max_input_delay > 0.0
+                result = pipeline.evaluate_serialized(raw, self.get_clock().now().nanoseconds if timed else None)
+                if isinstance(result, Rejection):
+                    self._reject(result)
+                    return
+                message = self._encoder.one(EFFORT_COMMANDS, result)
+            self._effort_commands.publish(message)
             t1 = time.perf_counter_ns()
-            self.last_evaluation = result
+            self._last = (raw, result)
             self._terms_countdown -= 1
             if self._terms_countdown <= 0:
                 self._terms_countdown = self.config.terms_decimation
-                self._publish_the_rest(result, pipeline)
-            stats.processed(result.clamped, t1 - t0, time.perf_counter_ns() - t0)
+                if result is not None:
+                    self._publish_the_rest(result, pipeline)
+                elif terms is not None:
+                    self._matched[0][1].publish(terms)
+            clamped = None if result is None else result.clamped
+            stats.processed(clamped, t1 - t0, time.perf_counter_ns() - t0)
             if stats.counts.processed == 1:
                 self.get_logger().info("first joint_states message processed: effort_commands flowing")
-            if result.clamped.any():
+            if clamped is not None and clamped.any():
                 self._warn_clamped(result, pipeline)
         except Exception as exc:
             self._reject(Rejection(Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"))
+
+    @property
+    def last_evaluation(self) -> Evaluation | None:
+        """The last processed input's Evaluation (the timeout policies use it); for an input the shortcut took, the
+        full path's, made when first asked for (the same input gives the same Evaluation)."""
+        raw, result = self._last
+        if result is None and raw is not None and self._pipeline is not None:
+            again = self._pipeline.evaluate_serialized(raw)
+            result = again if isinstance(again, Evaluation) else None
+            self._last = (raw, result)
+        return result
 
     def _publish_the_rest(self, result: Evaluation, pipeline: FeedforwardPipeline) -> None:
         """~/torques, the terms and the mass matrix, to topics with a matched subscriber only: the outputs are
@@ -249,9 +274,10 @@ class InverseDynamicsNode(Node):
             return SetParametersResult(successful=True)
         try:
             config = self.config.with_changes(changes)
+            self._last = (None, self.last_evaluation)  # made now, under the settings it was taken with
             if self._pipeline is not None and self._loaded is not None:
                 model = config.applied_to(self._loaded)
-                _warm_up(model)
+                warm_node_path(model, config.settings())
                 self._pipeline.model = model
                 self._pipeline.settings = config.settings()
         except ModelError as exc:
@@ -282,17 +308,7 @@ class InverseDynamicsNode(Node):
     def diagnostics(self, now_ns: int) -> DiagnosticArray:
         pipeline = self._pipeline
         model_line = pipeline.model.describe() if pipeline is not None else "(none yet)"
-        c = self.config
-        cutoff = (
-            f" (cut-off {c.differentiation.cutoff_frequency:g} Hz)" if c.acceleration_source == "differentiate" else ""
-        )
-        settings_line = (
-            f"acceleration_source {c.acceleration_source}{cutoff}"
-            f", clamp_to_effort_limits {str(c.clamp_to_effort_limits).lower()}, max_input_age {c.max_input_age:g} s"
-            f", max_input_delay {c.max_input_delay:g} s"
-            f", terms_decimation {c.terms_decimation}, executor {c.executor}"
-            f", command_terms {'+'.join(c.settings().command_terms)}"
-        )
+        settings_line = settings_summary(self.config)
         waiting = "" if pipeline is not None else f"the model on {self.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)}"
         level, message, pairs = self.stats.status(
             now_ns, model_line=model_line, settings_line=settings_line, waiting_for=waiting
@@ -327,15 +343,6 @@ class InverseDynamicsNode(Node):
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _warm_up(model: RobotModel, mass_matrix: bool = False) -> None:
-    """One evaluation of each compiled kernel, so numba's compile (or its cache load) happens now, not on an input."""
-    z = np.zeros(model.dof)
-    model.inverse_dynamics(z, z, z)
-    Differentiator(1.0, model.dof).update_one(0, z)
-    if mass_matrix:
-        model.mass_matrix(z)
-
-
 def _show(value: Any) -> str:
     return str(list(value)) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else repr(value)
 
