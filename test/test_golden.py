@@ -8,11 +8,12 @@ topic's messages must be exactly the recorded ones, every field bit for bit (com
 Only the external interfaces are used (the executable, its parameters file, the topics, the CLI), so the test
 survives any change inside.
 
-numpy's last bits depend on the CPU (OpenBLAS picks its kernels per CPU, and numpy's sin and cos have AVX-512
-versions), so the model's tables, and with them every output, differ in the last bits between machines. Hence one
-recording per machine kind, each made with the same code, and named by `numerics_fingerprint()`: a hash of numpy
-results that change with those choices. The outputs must equal a recording bit for bit. On a machine whose
-fingerprint has no recording, they must still equal one within round-off (`ROUND_OFF`), with a warning saying so.
+numpy's last bits depend on the CPU (OpenBLAS picks its kernels per CPU, numpy its SIMD loops), so the model's
+tables, and with them the outputs, differ in the last bits between machines: the code of the first recording
+(2026-12-16, an Intel Xeon) gave other bits on an AMD EPYC. Hence one recording per machine kind, each made with
+that same code, and named by `numerics_fingerprint()`: a hash of numpy results that change with those choices.
+The outputs must equal a recording bit for bit. On a machine whose fingerprint has no recording, they must still
+equal one within round-off (`ROUND_OFF`), with a warning saying so.
 
 To record this machine's numerics, or after an intentional change of output (then delete the others):
 `RECORD_GOLDEN=1 ./dev test test/test_golden.py`.
@@ -56,8 +57,8 @@ T0 = 1_700_000_000 * NS
 QUANTITIES = ("effort_commands", "torques", "inertia", "coriolis", "gravity", "friction", "external", "mass_matrix")
 SOURCES = ("message", "differentiate", "zero")
 REJECT_WAIT = 0.3  # s to wait for an answer that a rejected input never gets (hang detection only)
-# The two recordings' outputs differ by at most 7.7e-16 times the message's largest value (at least 1); a machine
-# without a recording passes within ROUND_OFF of one: |a − b| ≤ ROUND_OFF · max(1, max |b|) in each message.
+# The two recordings differ by at most 7.7e-16 times the largest |value| of the field (at least 1); a machine without
+# a recording passes within ROUND_OFF of one: |a − b| ≤ ROUND_OFF · max(1, max |b|) in each field of each message.
 ROUND_OFF = 1e-14
 
 
@@ -310,7 +311,7 @@ def test_node_and_process_outputs_are_the_recorded_ones_byte_for_byte(ros_env, r
 
 def differences(recorded: dict, golden: dict, round_off: float = 0.0) -> list[str]:
     """Where `recorded` differs from `golden`: every field equal, floats bit for bit or, given round_off, within
-    round_off · max(1, the message's largest |value|)."""
+    round_off · max(1, the field's largest |value|)."""
     out = []
     for side in ("node", "process"):
         if sorted(recorded[side]) != sorted(golden[side]):
