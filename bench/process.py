@@ -6,7 +6,7 @@
 For each input storage format it prints the time to only read and decode the bag (the same reading code as
 `process`, up to the model), the time to process it (read, decode, validate, the model, encode, write the output
 bag — mcap, the default — with the node's five topics), their ratio, and messages per second end to end; for a
-sqlite3 input also one run with sqlite3 output. Targets: ≥ 50 000 messages/s end to end,
+sqlite3 input also one run with sqlite3 output. Targets: ≥ 100 000 messages/s end to end,
 and processing ≤ 1.5× the bare read. Runs of the two are interleaved and the medians reported, because the
 machine is shared and noisy (the ratio is the median of each back-to-back pair's ratio); a warm-up run first
 loads numba's compiled code. The last line times the
@@ -39,7 +39,7 @@ from robot_dynamics.bags.reading import read_and_decode  # noqa: E402
 from robot_dynamics.cdr.encode import jointstates  # noqa: E402
 from robot_dynamics.trajectory import SineTrajectory  # noqa: E402
 
-TARGET_RATE = 50_000.0
+TARGET_RATE = 100_000.0
 TARGET_RATIO = 1.5
 RATE_HZ = 1000.0
 JOINTS = [f"panda_joint{k}" for k in range(1, 8)]
