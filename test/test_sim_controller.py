@@ -133,3 +133,16 @@ def test_a_stop_signal_that_a_callback_swallowed_is_raised_again_after_the_spin(
             raise_if_stopped()
     raise_if_stopped()  # outside the context: forgotten
     assert signal.getsignal(sig) is previous
+
+
+def test_after_a_stop_signal_an_error_on_the_way_out_is_the_stop():
+    """rclpy may pass on what a callback raised as another error: after a stop signal, that is the stop (exit 130)."""
+    with pytest.raises(Stopped), StopSignals():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler raises in here
+        except Stopped:
+            pass  # swallowed, as by the executor
+        raise RuntimeError("an error the stop caused")
+    with pytest.raises(RuntimeError), StopSignals():  # without a signal, an error stays what it is
+        raise RuntimeError("an error of its own")

@@ -103,14 +103,16 @@ def test_a_node_that_dies_is_held_for_one_timeout_then_zero_said_once(ros_env, p
 def test_stopping_the_sim_leaves_no_process_behind(ros_env, probe, sig: int) -> None:
     ns = namespace(f"stop_{int(sig)}")
     sim = start_sim(ros_env, ns, "--duration", "60")
+    out = ""
     try:
         wait_until_stepping(probe, ns, sim)
         assert len(node_pids(ns)) == 1
         sim.send_signal(sig)
-        sim.communicate(timeout=DEADLINE)
+        out, _ = sim.communicate(timeout=DEADLINE)
     finally:
         if sim.poll() is None:
             sim.kill()
             sim.wait()
-    assert sim.returncode == {signal.SIGTERM: 130, signal.SIGINT: 130, signal.SIGKILL: -signal.SIGKILL}[sig]
+    expected = {signal.SIGTERM: 130, signal.SIGINT: 130, signal.SIGKILL: -signal.SIGKILL}[sig]
+    assert sim.returncode == expected, f"exit {sim.returncode}, output:\n{out[-3000:]}"
     assert_no_process_left(ns)  # SIGKILL: the kernel ends the node (PR_SET_PDEATHSIG), nobody else can

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from robot_dynamics.errors import ModelError
-from robot_dynamics.sim.signals import StopSignals
+from robot_dynamics.sim.signals import StopSignals, raise_if_stopped
 
 DEFAULT_CASES = "pd,gravity,full,mismatch"
 
@@ -210,6 +210,7 @@ def _run_live(args: argparse.Namespace, prepared) -> int:
             progress = report.TerminalProgress(rate=config.rate)
             results = session.run(prepared, ros.env, ros.log_dir, progress=progress, say=progress.say)
         except RuntimeError as exc:
+            raise_if_stopped()  # an error after a stop signal is the stop's doing: exit 130, not 1
             print(f"robot-dynamics sim: error: {exc}; logs in {ros.log_dir}", file=sys.stderr)
             return 1
     print()

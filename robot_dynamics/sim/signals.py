@@ -3,7 +3,8 @@ stopped (exit code 130).
 
 A handler raises where the main thread is. When that is inside a subscription callback that rclpy's executor runs
 from its C++ code, the executor swallows the exception and the sim would run on; so the signal is also recorded,
-and `raise_if_stopped`, called by the bridge after every spin, raises it again.
+and `raise_if_stopped`, called by the bridge after every spin, raises it again. Any other error that follows a stop
+signal (what the interrupted code broke on its way out) is taken for the stop too.
 """
 
 from __future__ import annotations
@@ -34,9 +35,12 @@ class StopSignals(GracefulStop):
         super().__enter__()
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        super().__exit__(*exc)
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, trace: object) -> None:
+        stopped = StopSignals.received.is_set()
+        super().__exit__(kind, error, trace)
         StopSignals.received.clear()
+        if stopped and isinstance(error, Exception):
+            raise Stopped() from error  # after a stop signal, what broke on the way out is the stop (exit 130)
 
 
 def raise_if_stopped() -> None:
