@@ -81,13 +81,18 @@ class FeedforwardPipeline:
         self._shortcut = self._new_shortcut()
 
     def _new_shortcut(self) -> CommandShortcut | None:
-        return CommandShortcut.of(self._model, self._settings, self.out, self._limits, self._encoder)
+        return CommandShortcut.of(self._model, self._settings, self.out, self._bounds, self._clamps(), self._encoder)
 
     def _limits_for(self, model: RobotModel) -> None:
         # Kept, not recomputed per input: the 1 kHz path would otherwise pay for them every time.
-        self._limits = model.effort_limits[self.out]
-        self._lower = -self._limits
-        self._has_limits = bool(np.isfinite(self._limits).any())
+        limits = model.effort_limits[self.out]
+        self._bounds = np.stack([-limits, limits])  # (lower, upper) in output order, the shortcut's as well
+        self._lower, self._limits = self._bounds
+        self._has_limits = bool(np.isfinite(limits).any())
+
+    def _clamps(self) -> bool:
+        """Whether τ is clamped to the effort limits (the full path and the shortcut ask the same)."""
+        return self._settings.clamp_to_effort_limits and self._has_limits
 
     @property
     def settings(self) -> PipelineSettings:
@@ -231,7 +236,7 @@ class FeedforwardPipeline:
 
     def _clamp(self, total: Vector) -> tuple[Vector, NDArray[np.bool_]]:
         """τ as commanded and which entries the clamp changed; (n,) or (N, n)."""
-        if self._settings.clamp_to_effort_limits and self._has_limits:
+        if self._clamps():
             command = np.minimum(np.maximum(total, self._lower), self._limits)  # np.clip, at a third of its overhead
             return command, command != total
         return total, np.zeros(total.shape, dtype=bool)

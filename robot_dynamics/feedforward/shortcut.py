@@ -33,13 +33,13 @@ class CommandShortcut:
     `messages` gives the outputs' bytes for an input of that layout, or None for the full path."""
 
     def __init__(
-        self, kernel: fast.Kernel, order: NDArray[np.intp], limits: NDArray[np.float64], clamp: bool,
+        self, kernel: fast.Kernel, order: NDArray[np.intp], bounds: NDArray[np.float64], clamp: bool,
         reads_effort: bool, encoder: Encoder,
     ) -> None:  # fmt: skip
         n = kernel.dof
         self._kernel = kernel
         self._order = np.ascontiguousarray(order, dtype=np.int64)
-        self._limits = np.ascontiguousarray(np.stack([-limits, limits]), dtype=np.float64)  # in output order
+        self._limits = np.ascontiguousarray(bounds, dtype=np.float64)  # (2, n): lower, upper in output order
         self._clamp = clamp
         self._reads_effort = reads_effort
         self._encoder = encoder
@@ -53,10 +53,11 @@ class CommandShortcut:
 
     @classmethod
     def of(
-        cls, model: RobotModel, settings: PipelineSettings, order: NDArray[np.intp], limits: NDArray[np.float64],
-        encoder: Encoder,
+        cls, model: RobotModel, settings: PipelineSettings, order: NDArray[np.intp], bounds: NDArray[np.float64],
+        clamp: bool, encoder: Encoder,
     ) -> CommandShortcut | None:  # fmt: skip
-        """The shortcut for these, or None when they need the full path for every input."""
+        """The shortcut for these, or None when they need the full path for every input; bounds (2, n), the effort
+        limits (lower, upper) in output order, and whether τ is clamped to them (the pipeline's rule)."""
         kernel = model.kernel
         source = settings.acceleration_source
         if (
@@ -68,8 +69,7 @@ class CommandShortcut:
             or sys.byteorder != "little"
         ):
             return None
-        clamp = settings.clamp_to_effort_limits and bool(np.isfinite(limits).any())
-        return cls(kernel, order, limits, clamp, source == AccelerationSource.MESSAGE, encoder)
+        return cls(kernel, order, bounds, clamp, source == AccelerationSource.MESSAGE, encoder)
 
     def learn(self, raw: bytes, layout: JointStateLayout, matcher: JointMatcher) -> None:
         """Take inputs of `layout` from now on: that of `raw`, an input the full path has just accepted."""
