@@ -5,6 +5,7 @@ mimic joints and branches the tree's, taken along the linkage's paths.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import NamedTuple
 
 from robot_dynamics.chain import Chain
@@ -16,10 +17,11 @@ from robot_dynamics.spatial import Matrix
 
 
 class Compiled(NamedTuple):
-    """The kernel's tables and scratch, and the functions that take it: function(kernel, q, …)."""
+    """The kernel's tables and scratch, and the functions that take it: function(kernel, q, …), but for the terms,
+    the per-sample call, which is bound to it: terms(q, q̇, q̈)."""
 
     kernel: fast.Kernel | fast.TreeKernel
-    terms: Callable[..., Matrix]  # (kernel, q, q̇, q̈) → the (7, …) or (4, …) block of Terms
+    terms: Callable[..., Matrix]  # (q, q̇, q̈) → the (7, …) or (4, …) block of Terms, bound to the kernel
     mass_matrix: Callable[..., Matrix]
     tip_jacobian: Callable[..., Matrix]
     tip_pose: Callable[..., Matrix]
@@ -33,10 +35,11 @@ class Compiled(NamedTuple):
         loads = (friction.table(n), wrench.vector(), drives.table())
         if linkage.plain:
             kernel = fast.Kernel.of(paths[0], *loads)
-            return cls(kernel, fast.inverse_dynamics, fast.mass_matrix, fast.tip_jacobian, fast.tip_pose)
+            return cls(kernel, fast.terms_call(kernel), fast.mass_matrix, fast.tip_jacobian, fast.tip_pose)
         maps = [linkage.path_coordinates(p) for p in range(len(paths))]
         tree = fast.TreeKernel.of(list(paths), maps, n, *loads)
-        return cls(tree, fast.tree_inverse_dynamics, fast.tree_mass_matrix, fast.tree_tip_jacobian, fast.tree_tip_pose)
+        terms = partial(fast.tree_inverse_dynamics, tree)
+        return cls(tree, terms, fast.tree_mass_matrix, fast.tree_tip_jacobian, fast.tree_tip_pose)
 
 
 __all__ = ["Compiled"]

@@ -106,7 +106,7 @@ class RobotModel:
             all_bodies[len(joints) - 1] = all_bodies[len(joints) - 1] + self._payload.transformed(self._tip)
         self._paths = tuple(self._linkage.chains(all_bodies, self._gravity, self._tip))
         compiled = Compiled.of(self._linkage, self._paths, self._friction, self._wrench, self._drives)
-        # one attribute each, not the value: the per-sample call reads self._terms and self._kernel, nothing more
+        # one attribute each, not the value: the per-sample call reads self._terms, nothing more
         self._kernel, self._terms, self._mass, self._jacobian, self._pose = compiled
 
     # ------------------------------------------------------------------ plain facts
@@ -316,7 +316,7 @@ class RobotModel:
             # `_fast_terms` inlined here: the good path pays for no second call. The compiled kernel checks types,
             # shapes and finiteness itself, so that path pays for them once.
             try:
-                return Terms.of_block(self._terms(self._kernel, q, qd, qdd))  # type: ignore[arg-type]
+                return Terms.of_block(self._terms(q, qd, qdd))  # type: ignore[arg-type]
             except TypeError:  # not C-contiguous float64 arrays: converted, then the same call
                 converted = self._states(q, qd, qdd, finite=False)
             except StateError:
@@ -329,7 +329,7 @@ class RobotModel:
 
     def _fast_terms(self, q: Vector, qd: Vector, qdd: Vector) -> Terms:
         try:
-            return Terms.of_block(self._terms(self._kernel, q, qd, qdd))
+            return Terms.of_block(self._terms(q, qd, qdd))
         except StateError:
             self._states(q, qd, qdd)  # names the offending array
             raise
@@ -359,7 +359,7 @@ class RobotModel:
         """+Jᵀ w for the configured wrench, one configuration (n,) or a batch (N, n): inverse_dynamics' own numbers."""
         (q,) = self._states(q)
         zero = np.zeros_like(q)
-        return Terms.of_block(self._terms(self._kernel, q, zero, zero)).external  # type: ignore[arg-type]
+        return Terms.of_block(self._terms(q, zero, zero)).external  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ internals
     def _fast(self, function: Callable[..., Matrix], q: ArrayLike) -> Matrix:

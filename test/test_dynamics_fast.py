@@ -139,7 +139,8 @@ def test_public_model_call_uses_the_fast_kernel_and_agrees():
 
 
 def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
-    """fast.inverse_dynamics's rows are the model's Terms, τ added in Terms' order; `out` is filled, not replaced.
+    """fast.inverse_dynamics's rows are the model's Terms, τ added in Terms' order; `out` is filled, not replaced;
+    terms_call(kernel), the same bound to the kernel, gives the same bytes.
 
     A plain chain (no friction, wrench or drives) has a 4-row block (D q̈, h, C, τ), written whole by the kernel's
     copy of the pass without that work, so a fresh block and a caller's `out` agree bit for bit; a loaded chain
@@ -147,9 +148,10 @@ def test_the_fast_entry_point_gives_the_models_terms_and_fills_a_given_output():
     plain = chain_model(9, 5)
     loaded = plain.with_friction(0.2, 0.1).with_wrench([1.0, 0.0, -2.0], [0.0, 0.3, 0.0])
     assert (plain.kernel.rows, loaded.kernel.rows) == (4, 7)
-    for model, batch in itertools.product((plain, loaded), (None, 70)):
+    for model, batch in itertools.product((plain, loaded), (None, 3, 70)):  # one state; the short path; the pool
         q, qd, qdd = state(9, 5, batch=batch)
         block = fast.inverse_dynamics(model.kernel, q, qd, qdd)
+        assert fast.terms_call(model.kernel)(q, qd, qdd).tobytes() == block.tobytes()
         terms = model.inverse_dynamics(q, qd, qdd)
         assert block.shape[0] == model.kernel.rows
         assert terms.names == (Terms.PLAIN_NAMES if model is plain else Terms.NAMES)
@@ -228,12 +230,14 @@ def test_a_kernel_refuses_loads_and_tables_of_the_wrong_shape():
     with pytest.raises(ModelError, match=r"got \(3, 3\), \(7,\) and \(3, 3\)"):
         fast.Kernel.of(model.chain, np.zeros((3, 3)), np.zeros(7), np.zeros((3, 3)))
     k = model.kernel
-    with pytest.raises(ModelError, match=r"Kernel.loads must be a C-contiguous float64 array of shape \(44,\)"):
-        fast.Kernel(k.links, k.loads[:-3].copy(), k.work, k.chunk_work, k.dof, k.rows)
-    with pytest.raises(ModelError, match=r"Kernel.work must be"):
-        fast.Kernel(k.links, k.loads, np.zeros((2, k.work.shape[1])), k.chunk_work, k.dof, k.rows)
+    with pytest.raises(ModelError, match=r"Kernel.packed must be a C-contiguous float64 array of shape \(192,\)"):
+        fast.Kernel(k.packed[:-1].copy(), k.chunk_work, k.dof, k.rows)
+    with pytest.raises(ModelError, match=r"Kernel.chunk_work must be"):
+        fast.Kernel(k.packed, k.chunk_work[:, :2].copy(), k.dof, k.rows)
+    with pytest.raises(ModelError, match=r"Kernel.packed must start with the number of joints, 3"):
+        fast.Kernel(np.concatenate([[4.0], k.packed[1:]]), k.chunk_work, k.dof, k.rows)
     with pytest.raises(ModelError, match=r"Kernel.rows must be 4 for these loads"):
-        fast.Kernel(k.links, k.loads, k.work, k.chunk_work, k.dof, 7)
+        fast.Kernel(k.packed, k.chunk_work, k.dof, 7)
 
 
 # ====================================================================== batches
@@ -341,7 +345,7 @@ def test_a_reconfigured_model_has_its_own_tables_and_the_old_one_keeps_its_own()
         assert_close(a, b)
         assert not np.allclose(a, old)  # the change is visible: nothing stale was reused
         np.testing.assert_array_equal(again, old)  # and the original still computes its own numbers
-    assert moved.kernel.work is not model.kernel.work  # scratch is never shared between models
+    assert not np.shares_memory(moved.kernel.packed, model.kernel.packed)  # scratch is never shared between models
 
 
 def test_bad_shapes_and_non_finite_states_raise_instead_of_reading_out_of_bounds():

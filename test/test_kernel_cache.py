@@ -25,12 +25,13 @@ PROBE = """
 import numpy as np
 from robot_dynamics.dynamics import kernels as k
 identity = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-links = np.zeros((1, k.LINK_COLUMNS))
+packed = np.zeros(k.packed_size(1))
+packed[0] = 1
+links, loads, _ = k.unpack(packed)
 links[0, k.FRAME : k.FRAME + 12] = identity
-loads = np.zeros(k.load_size(1))
 loads[k.LOAD_TIP : k.LOAD_TIP + 12] = identity
 T = np.empty((4, 4))
-k.tip_pose(links, loads, np.zeros((1, k.WORK_COLUMNS)), np.zeros(1), T)
+k.tip_pose(packed, np.zeros(1), T)
 print(repr(float(T[0, 0])), sum(k.tip_pose.stats.cache_hits.values()))
 """
 

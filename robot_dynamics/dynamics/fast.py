@@ -36,6 +36,7 @@ that cache if any of their sources changed since it was filled (kernels/cache.py
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -45,7 +46,7 @@ from numpy.typing import NDArray
 
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.dynamics.kernels import LINK_COLUMNS, PLAIN_ROWS, ROWS, WORK_COLUMNS, load_size
+from robot_dynamics.dynamics.kernels import PLAIN_ROWS, ROWS, WORK_COLUMNS, packed_size
 from robot_dynamics.dynamics.tables import chain_tables, tree_tables
 from robot_dynamics.errors import ModelError, StateError
 from robot_dynamics.states import ready3
@@ -65,28 +66,31 @@ _MAX_CHUNKS = 4 * numba.config.NUMBA_NUM_THREADS
 class Kernel:
     """A chain ready for the compiled kernels: its tables and the scratch they work in (built once, then reused).
 
-    links (n, 27) and loads (23 + 7n,) as kernels/layout.py lays them out; work (n, 22) for a single state or a
-    one-thread batch, chunk_work (chunks, n, 22) for the pieces of a parallel batch. Only the scratch is ever written.
+    packed: the chain table links (n, 27), the loads (23 + 7n,) as kernels/layout.py lays them out, and the scratch
+    work (n, 22) of a single state or a one-thread batch, in one buffer (layout.packed_size), as the kernels take
+    them; chunk_work (chunks, n, 22): the scratch of each piece of a parallel batch. Only the scratch is ever written.
     rows: the output block's rows, kernels.block_rows of the loads (PLAIN_ROWS for a chain without friction, wrench
     and drives, ROWS otherwise).
     """
 
-    links: Matrix
-    loads: Vector
-    work: Matrix
+    packed: Vector
     chunk_work: Matrix
     dof: int
     rows: int
 
     def __post_init__(self) -> None:
         n = self.dof
-        expected = ((n, LINK_COLUMNS), (load_size(n),), (n, WORK_COLUMNS), (_MAX_CHUNKS, n, WORK_COLUMNS))
-        arrays = (self.links, self.loads, self.work, self.chunk_work)
-        for name, a, shape in zip(("links", "loads", "work", "chunk_work"), arrays, expected):
+        for name, a, shape in (
+            ("packed", self.packed, (packed_size(n),)),
+            ("chunk_work", self.chunk_work, (_MAX_CHUNKS, n, WORK_COLUMNS)),
+        ):
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous and a.shape == shape):
                 raise ModelError(f"Kernel.{name} must be a C-contiguous float64 array of shape {shape}")
-        if self.rows != kernels.block_rows(self.loads, n):
-            raise ModelError(f"Kernel.rows must be {kernels.block_rows(self.loads, n)} for these loads")
+        if self.packed[0] != n:
+            raise ModelError(f"Kernel.packed must start with the number of joints, {n}")
+        rows = kernels.block_rows(kernels.unpack(self.packed)[1], n)
+        if self.rows != rows:
+            raise ModelError(f"Kernel.rows must be {rows} for these loads")
 
     @classmethod
     def of(
@@ -95,8 +99,11 @@ class Kernel:
         """The kernel of a chain with its loads (see tables.chain_tables), with fresh scratch."""
         links, loads = chain_tables(chain, friction, wrench, drives)
         n = chain.dof
-        work, chunk_work = np.zeros((n, WORK_COLUMNS)), np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS))
-        return cls(links, loads, work, chunk_work, n, kernels.block_rows(loads, n))
+        packed = np.zeros(packed_size(n))
+        packed[0] = n
+        table, packed_loads, _ = kernels.unpack(packed)  # views: filled in place
+        table[:], packed_loads[:] = links, loads
+        return cls(packed, np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS)), n, kernels.block_rows(loads, n))
 
     def block(self, *samples: int) -> Matrix:
         """A new output block (rows, *samples, n): uninitialised for a plain chain, whose kernel writes all of it;
@@ -161,35 +168,53 @@ def inverse_dynamics(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Ma
     """Rows (D q̈, h, C, τ_f, Jᵀw, τ_drive, τ) in one compiled pass, τ their sum: (7, n) for one state, (7, N, n);
     a plain chain's (kernel.rows = 4) rows are (D q̈, h, C, τ), the other three being exactly 0.
 
-    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape); else `kernel.block`.
+    `out`, if given, is filled and returned (a C-contiguous float64 array of that shape); else a new block.
     """
-    if out is None:  # the public call's path for one state or a small batch, kept short
+    if out is None:
+        return terms_call(kernel)(q, qd, qdd)
+    return _terms_into(kernel, q, qd, qdd, _check_out(out))
+
+
+def terms_call(kernel: Kernel) -> Callable[[Vector, Vector, Vector], Matrix]:
+    """inverse_dynamics(kernel, q, qd, qdd) as a function of the states alone, what RobotModel calls: one state or a
+    small batch goes to the one-thread kernel in one call, its block allocated here and not zeroed (the kernel then
+    writes every row, which for so few samples costs less than zeroing); a larger batch to the general path."""
+    run, packed, rows, n = kernels.inverse_dynamics, kernel.packed, kernel.rows, kernel.dof
+    single = (rows, n)
+
+    def terms(q: Vector, qd: Vector, qdd: Vector) -> Matrix:
         ndim = getattr(q, "ndim", 0)
         if ndim == 1:
-            out = np.empty((kernel.rows, kernel.dof))
+            out = np.empty(single)
         elif ndim == 2 and len(q) < _PARALLEL_MIN_SAMPLES:
-            out = np.empty((kernel.rows, len(q), kernel.dof))
-        if out is not None:
-            try:  # not zeroed: the kernel writes every row, which for so few samples costs less than zeroing
-                kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, False)
-            except TypeError:  # no compiled version for these argument types (the kernel is made for two)
-                raise TypeError(NOT_READY) from None
-            return out
+            out = np.empty((rows, len(q), n))
+        else:
+            return _terms_into(kernel, q, qd, qdd, None)
+        try:
+            run(packed, q, qd, qdd, out, False)
+        except TypeError:  # no compiled version for these argument types (the kernel is made for two)
+            raise TypeError(NOT_READY) from None
+        return out
+
+    return terms
+
+
+def _terms_into(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None) -> Matrix:
+    """The terms into `out`, or into a new block (zeroed where the chain's kernel leaves rows out), over the thread
+    pool for a large batch."""
     zeroed = out is None
     if zeroed:  # for anything but (N, n) arrays of states, the kernel refuses the call below
         out = kernel.block(len(q))
-    else:
-        _check_out(out)
     if out.ndim == 3 and out.shape[1] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
         if not ready3(q, qd, qdd):  # the parallel kernel compiles on demand: only for the layout it is made for
             raise TypeError(NOT_READY)
         with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
             kernels.inverse_dynamics_parallel(
-                kernel.links, kernel.loads, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0]), zeroed
+                kernel.packed, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0]), zeroed
             )
         return out
     try:
-        kernels.inverse_dynamics(kernel.links, kernel.loads, kernel.work, q, qd, qdd, out, zeroed)
+        kernels.inverse_dynamics(kernel.packed, q, qd, qdd, out, zeroed)
     except TypeError:  # no compiled version for these argument types (the kernel is made for two)
         raise TypeError(NOT_READY) from None
     return out
@@ -200,11 +225,11 @@ def mass_matrix(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     n = kernel.dof
     if q.ndim == 1:
         D = np.empty((n, n)) if out is None else _check_out(out)
-        kernels.mass_matrix(kernel.links, kernel.work, q, D)
+        kernels.mass_matrix(kernel.packed, q, D)
     elif q.ndim == 2:
         D = np.empty((q.shape[0], n, n)) if out is None else _check_out(out)
         with parallel_chunksize(1):
-            kernels.mass_matrix_batch(kernel.links, kernel.chunk_work, q, D, _chunks(q.shape[0]))
+            kernels.mass_matrix_batch(kernel.packed, kernel.chunk_work, q, D, _chunks(q.shape[0]))
     else:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
     return D
@@ -213,14 +238,14 @@ def mass_matrix(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
 def tip_jacobian(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip's geometric Jacobian in the base frame, rows (velocity of the tip origin; ω): (6, n) or (N, 6, n)."""
     J = np.empty(_shape(q, (6, kernel.dof))) if out is None else _check_out(out)
-    kernels.tip_jacobian(kernel.links, kernel.loads, kernel.work, q, J)
+    kernels.tip_jacobian(kernel.packed, q, J)
     return J
 
 
 def tip_pose(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     """The tip frame's pose in the base frame, T_n · tip: (4, 4) or (N, 4, 4)."""
     T = np.empty(_shape(q, (4, 4))) if out is None else _check_out(out)
-    kernels.tip_pose(kernel.links, kernel.loads, kernel.work, q, T)
+    kernels.tip_pose(kernel.packed, q, T)
     return T
 
 
@@ -299,6 +324,7 @@ __all__ = [
     "TreeKernel",
     "inverse_dynamics",
     "mass_matrix",
+    "terms_call",
     "tip_jacobian",
     "tip_pose",
     "tree_inverse_dynamics",

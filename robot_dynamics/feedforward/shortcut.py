@@ -94,7 +94,7 @@ class CommandShortcut:
         k = self._kernel
         self._args = (
             ranges, expected, fields, np.ascontiguousarray(index, dtype=np.int64), self._order, self._limits,
-            k.links, k.loads, k.work, self._state, self._block, self._message,
+            k.packed, self._state, self._block, self._message,
         )  # fmt: skip
         self.layout = layout
 

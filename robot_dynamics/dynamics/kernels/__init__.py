@@ -2,12 +2,14 @@
 
 Every kernel reads the (n, 27) chain table `links` and the `loads` vector that tables.py builds, writes into
 arrays its caller allocated, and works in a per-model scratch table `work` (one row per joint) instead of
-allocating. The forward pass goes from the base out, in the mode its kernel asks for, and leaves in `work` what
-the kernel's backward pass reads (see fast.py's docstring for the sums). The kernels keep the GIL, so one model's
-scratch is never in use by two calls at once.
+allocating; a chain's entry points take all three as one packed buffer (layout.packed_size, cut by `unpack`): one
+argument for a call to unbox instead of three (a parallel entry point takes a scratch table per chunk beside it).
+The forward pass goes from the base out, in the mode its kernel asks for, and leaves in `work` what the kernel's
+backward pass reads (see fast.py's docstring for the sums). The kernels keep the GIL, so one model's scratch is
+never in use by two calls at once.
 
     layout.py         the columns of `links` and `work`, the loads vector, the forward pass's modes, the output rows
-    algebra.py        3-vectors in registers; reads and writes of states, scratch and output blocks
+    algebra.py        3-vectors in registers; reads and writes of states, scratch and output blocks; unpack
     checks.py         the entry points' checks of their arguments (StateError)
     forward.py        the pose and body algebra, and the shared forward pass
     terms.py          the terms of a chain: inverse_dynamics, inverse_dynamics_parallel
@@ -24,6 +26,7 @@ from robot_dynamics.dynamics.kernels.cache import clear_if_stale
 
 clear_if_stale()  # before the first module with compiled code is imported (terms.py compiles at its import)
 
+from robot_dynamics.dynamics.kernels.algebra import unpack  # noqa: E402
 from robot_dynamics.dynamics.kernels.configuration import (  # noqa: E402
     mass_matrix,
     mass_matrix_batch,
@@ -50,8 +53,13 @@ from robot_dynamics.dynamics.kernels.layout import (  # noqa: E402
     SIGMA,
     WORK_COLUMNS,
     load_size,
+    packed_size,
 )
-from robot_dynamics.dynamics.kernels.terms import block_rows, inverse_dynamics, inverse_dynamics_parallel  # noqa: E402
+from robot_dynamics.dynamics.kernels.terms import (  # noqa: E402
+    block_rows,
+    inverse_dynamics,
+    inverse_dynamics_parallel,
+)
 from robot_dynamics.dynamics.kernels.trees import (  # noqa: E402
     tree_inverse_dynamics,
     tree_inverse_dynamics_parallel,
@@ -85,6 +93,7 @@ __all__ = [
     "load_size",
     "mass_matrix",
     "mass_matrix_batch",
+    "packed_size",
     "tip_jacobian",
     "tip_pose",
     "tree_inverse_dynamics",
@@ -92,4 +101,5 @@ __all__ = [
     "tree_mass_matrix",
     "tree_tip_jacobian",
     "tree_tip_pose",
+    "unpack",
 ]

@@ -1,5 +1,6 @@
 """Small algebra in registers: 3-vectors as tuples (×, ·, s a + b, +, a symmetric 3x3 times a vector), and the
-reads and writes of the scratch table, of one state or a batch's sample, and of an output block.
+reads and writes of the scratch table, of one state or a batch's sample, and of an output block; `unpack` cuts a
+chain's packed buffer into the tables and scratch the passes read.
 
 The 3-vector helpers are compiled functions that LLVM inlines; `_at` and `_put` are functions of their own so that
 numba prunes the branch of the other number of dimensions at compile time.
@@ -8,6 +9,8 @@ numba prunes the branch of the other number of dimensions at compile time.
 from __future__ import annotations
 
 from numba import njit
+
+from robot_dynamics.dynamics.kernels.layout import LINK_COLUMNS, WORK_COLUMNS
 
 
 @njit(cache=True)
@@ -73,3 +76,12 @@ def _put(out, row, s, k, value):
         out[row, k] = value
     else:
         out[row, s, k] = value
+
+
+@njit(cache=True, inline="always")
+def unpack(packed):
+    """links, loads and work: the views of a packed buffer (layout.packed_size) that the kernels take."""
+    n = int(packed[0])
+    loads_start, loads_end = 1 + n * LINK_COLUMNS, packed.shape[0] - n * WORK_COLUMNS
+    links = packed[1:loads_start].reshape((n, LINK_COLUMNS))
+    return links, packed[loads_start:loads_end], packed[loads_end:].reshape((n, WORK_COLUMNS))

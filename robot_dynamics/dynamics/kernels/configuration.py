@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from robot_dynamics.dynamics.kernels.algebra import _add, _cross, _dot, _load
+from robot_dynamics.dynamics.kernels.algebra import _add, _cross, _dot, _load, unpack
 from robot_dynamics.dynamics.kernels.checks import _check_configurations
 from robot_dynamics.dynamics.kernels.forward import _forward_pass, _tip_point, _twist_wrench
 from robot_dynamics.dynamics.kernels.layout import (
@@ -44,16 +44,18 @@ def _mass_matrix_into(links, q, D, work):
 
 
 @njit(cache=True)
-def mass_matrix(links, work, q, D):
+def mass_matrix(packed, q, D):
     """D (n, n) ← D(q)."""
+    links, _, work = unpack(packed)
     n = links.shape[0]
     _check_configurations(n, q, q.ndim == 1 and D.shape == (n, n))
     _mass_matrix_into(links, q, D, work)
 
 
 @njit(cache=True, parallel=True)
-def mass_matrix_batch(links, chunk_work, q, D, chunks):
+def mass_matrix_batch(packed, chunk_work, q, D, chunks):
     """D (N, n, n) ← D(q) for N configurations (N, n), in `chunks` pieces over the thread pool."""
+    links = unpack(packed)[0]
     n, N = links.shape[0], q.shape[0]
     _check_configurations(n, q, D.shape == (N, n, n))
     for c in prange(chunks):
@@ -76,8 +78,9 @@ def _tip_jacobian_into(links, loads, q, J, work):
 
 
 @njit(cache=True)
-def tip_jacobian(links, loads, work, q, J):
+def tip_jacobian(packed, q, J):
     """J (6, n) ← the tip Jacobian at q (n,), or J (N, 6, n) ← those at the rows of q (N, n)."""
+    links, loads, work = unpack(packed)
     n = links.shape[0]
     if q.ndim == 1:
         _check_configurations(n, q, J.shape == (6, n))
@@ -101,8 +104,9 @@ def _tip_pose_into(links, loads, q, T, work):
 
 
 @njit(cache=True)
-def tip_pose(links, loads, work, q, T):
+def tip_pose(packed, q, T):
     """T (4, 4) ← the tip pose at q (n,), or T (N, 4, 4) ← those at the rows of q (N, n)."""
+    links, loads, work = unpack(packed)
     n = links.shape[0]
     if q.ndim == 1:
         _check_configurations(n, q, T.shape == (4, 4))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from robot_dynamics.dynamics.kernels.algebra import unpack
 from robot_dynamics.dynamics.kernels.checks import _all_finite
 from robot_dynamics.dynamics.kernels.layout import (
     PLAIN_ROWS,
@@ -41,15 +42,14 @@ def _double(raw, at):
 
 
 @njit(cache=True)
-def command_from_message(
-    raw, ranges, expected, fields, index, order, limits, links, loads, work, state, block, message, terms
-):
+def command_from_message(raw, ranges, expected, fields, index, order, limits, packed, state, block, message, terms):
     """TAKEN with τ (in output order) written into `message` at fields[DATA] — and, unless `terms` is empty, the
     input's stamp, every term, τ and the command into `terms` at fields[TERMS_DATA]; NOT_TAKEN or CLAMPED otherwise.
 
     raw, the input's bytes; ranges (r, 2) and expected, the layout's byte ranges and their bytes end to end; index
     (n,), each model joint's place in the message's arrays; order (n,), the model joint of each output; limits
-    (2, n), the effort limits (lower, upper) in output order; state (3, n) and block (rows, n), scratch.
+    (2, n), the effort limits (lower, upper) in output order; packed, the chain's tables and scratch in one buffer
+    (layout.packed_size); state (3, n) and block (rows, n), scratch.
     """
     if raw.shape[0] != fields[SIZE]:
         return NOT_TAKEN
@@ -67,6 +67,7 @@ def command_from_message(
         state[2, k] = _double(raw, fields[EFFORT] + at) if fields[EFFORT] >= 0 else 0.0
     if not _all_finite(state):
         return NOT_TAKEN
+    links, loads, work = unpack(packed)
     _samples_into(links, loads, state[0], state[1], state[2], block, work, 0, 1, False)
     total = block[block.shape[0] - 1]
     if not _all_finite(total):

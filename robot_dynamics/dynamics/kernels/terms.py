@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange, types
 
-from robot_dynamics.dynamics.kernels.algebra import _add, _at, _axpy, _cross, _dot, _load, _put
+from robot_dynamics.dynamics.kernels.algebra import _add, _at, _axpy, _cross, _dot, _load, _put, unpack
 from robot_dynamics.dynamics.kernels.checks import _check_states
 from robot_dynamics.dynamics.kernels.forward import _forward_pass, _tip_point
 from robot_dynamics.dynamics.kernels.layout import (
@@ -183,21 +183,24 @@ _C1, _C2, _C3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, :
 # the caller's fast path needs no checks of its own and an odd array never starts a compilation.
 @njit(
     [
-        types.void(_C2, _C1, _C2, _C1, _C1, _C1, _C2, types.boolean),
-        types.void(_C2, _C1, _C2, _C2, _C2, _C2, _C3, types.boolean),
+        types.void(_C1, _C1, _C1, _C1, _C2, types.boolean),
+        types.void(_C1, _C2, _C2, _C2, _C3, types.boolean),
     ],
     cache=True,
 )
-def inverse_dynamics(links, loads, work, q, qd, qdd, out, zeroed):
+def inverse_dynamics(packed, q, qd, qdd, out, zeroed):
     """out (rows, n) ← the terms of one state (n,), or out (rows, N, n) ← those of N states (N, n), one thread;
-    rows is block_rows: 4 for a plain chain, else 7."""
+    rows is block_rows: 4 for a plain chain, else 7. The chain's tables and scratch come packed in one buffer."""
+    links, loads, work = unpack(packed)
     _check_states(links.shape[0], q, qd, qdd, out, block_rows(loads, links.shape[0]))
     _samples_into(links, loads, q, qd, qdd, out, work, 0, 1 if q.ndim == 1 else q.shape[0], zeroed)
 
 
 @njit(cache=True, parallel=True)
-def inverse_dynamics_parallel(links, loads, chunk_work, q, qd, qdd, out, chunks, zeroed):
-    """out (rows, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool."""
+def inverse_dynamics_parallel(packed, chunk_work, q, qd, qdd, out, chunks, zeroed):
+    """out (rows, N, n) ← the terms of N states, in `chunks` contiguous pieces over the thread pool, each with its
+    own scratch (packed's own is left alone)."""
+    links, loads, _ = unpack(packed)
     _check_states(links.shape[0], q, qd, qdd, out, block_rows(loads, links.shape[0]))
     N = q.shape[0]
     for c in prange(chunks):
