@@ -4,9 +4,10 @@
     python bench/compute.py --quick    # fewer repetitions and samples (well under a minute once compiled)
 
 P1  one sample, all terms and the total: our `RobotModel.inverse_dynamics` (the full public call) and the kernel's
-    entry point `fast.inverse_dynamics(model.kernel, q, qd, qdd)` (the same one pass: D q̈, h, C, τ_f, Jᵀw and τ),
-    as ratios to Pinocchio computing the same outputs (rnea for the total, computeGeneralizedGravity,
-    nonLinearEffects; inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda) ≤ 0.5.
+    entry point bound to the model's kernel, `fast.terms_call(model.kernel)(q, qd, qdd)` (the same one pass: D q̈,
+    h, C, τ_f, Jᵀw and τ), as ratios to Pinocchio computing the same outputs (rnea for the total,
+    computeGeneralizedGravity, nonLinearEffects; inertia = rnea − nle, Coriolis = nle − gravity). Target (Panda)
+    ≤ 0.5.
 P2  batch throughput over N samples: our batch call (the same entry point on (N, n) arrays) against `pin.rnea` in a
     Python loop. Target ≥ 5.
 P3  growth of the single-sample time from 6 to 48 joints: the exponent of a log-log least-squares fit. Target ≤ 1.3.
@@ -231,8 +232,10 @@ def p1(robot: Robot, reps: int, calls: int) -> dict[str, np.ndarray]:
     def ours_batch_of_one():  # the batch form of the same call, N = 1: it must not cost more
         return model.inverse_dynamics(Q, Qd, Qdd).total
 
+    terms = fast.terms_call(kernel)  # the entry point bound to the kernel once, as RobotModel holds it
+
     def ours_kernel():
-        return fast.inverse_dynamics(kernel, q, qd, qdd)
+        return terms(q, qd, qdd)
 
     def pinocchio():
         return pin_terms(pm, pd, q, qd, qdd)
@@ -363,7 +366,7 @@ def main() -> None:
     print()
     print(f"P1  one sample, µs per call: median of {reps} interleaved repetitions × {calls} calls")
     print("    full   model.inverse_dynamics(q, qd, qdd).total: the public call (checks, friction, wrench, Terms)")
-    print("    kernel fast.inverse_dynamics(model.kernel, q, qd, qdd): the kernel's entry point, its block")
+    print("    kernel fast.terms_call(model.kernel)(q, qd, qdd): the kernel's entry point, its block")
     print("    pin    rnea + nonLinearEffects + computeGeneralizedGravity; inertia = rnea − nle, Coriolis = nle − g")
     print("    N=1    model.inverse_dynamics on (1, n) arrays: the batch form of the public call")
     p1_results, rows = {}, []
@@ -403,9 +406,11 @@ def main() -> None:
     table([*header, "pin/model"], rows)
     speedup = {name: ratio(t["pin_loop"], t["batch"]) for name, t in p2_results.items()}
     worst = min(speedup, key=speedup.__getitem__)
+    panda = p2_results["Panda"]
     print(
         f"  P2 (target ≥ {TARGET_P2}): Panda {speedup['Panda']:.2f}; "
-        f"smallest over the robots {speedup[worst]:.2f} ({worst})"
+        f"smallest over the robots {speedup[worst]:.2f} ({worst}); for the Panda, {threads} threads give "
+        f"{ratio(panda['serial'], panda['batch']):.2f} × one thread on this machine"
     )
 
     print()
