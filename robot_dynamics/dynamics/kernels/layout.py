@@ -61,9 +61,9 @@ def load_size(n: int) -> int:
     return LOAD_FRICTION + (FRICTION_COLUMNS + DRIVE_COLUMNS) * n
 
 
-# A chain's tables and scratch as one buffer, for the one-thread kernels a single state takes (the terms', the node's
-# shortcut): every array argument a call unboxes costs time. [n | links, row-major | loads | work, row-major], cut
-# into its views by terms.unpack; fast.Kernel's links, loads and work are those views.
+# A chain's tables and scratch as one buffer, what a chain's entry points take (every array argument a call unboxes
+# costs time): [n | links, row-major | loads | work, row-major], cut into its views by algebra.unpack; fast.Kernel
+# holds it.
 def packed_size(n: int) -> int:
     """The length of the packed buffer of an n-joint chain."""
     return 1 + n * LINK_COLUMNS + load_size(n) + n * WORK_COLUMNS
