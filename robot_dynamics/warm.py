@@ -4,7 +4,9 @@
 
 `./dev` runs it after installing into the venv, and setup.py after a `colcon build` (or pip) install, so that the
 node's first start loads cached kernels instead of compiling them. Each kernel is compiled for the argument types
-the package calls it with: one state and a batch (serial and parallel), with and without an output given.
+the package calls it with: one state and a batch (serial and parallel), with and without an output given. Then the
+node's kernels are compiled ahead of time into an extension module (dynamics/kernels/ahead.py): with it, the node's
+process does not import numba at all.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import time
 from typing import Any
 
 import numpy as np
+
+from robot_dynamics.dynamics.kernels import ahead
 
 MIMIC_URDF = """<robot name="warm">
   <link name="base"/>
@@ -29,7 +33,7 @@ def warm_node_path(model: Any, settings: Any = None, mass_matrix: bool = False) 
     """One input through a throwaway pipeline of the node's (its full path, then the compiled shortcut when the
     settings allow it), and D(q) if asked: numba's compile, or its cache load, happens now, not on the first input."""
     from robot_dynamics.cdr.encode import jointstates
-    from robot_dynamics.feedforward.acceleration import Differentiator
+    from robot_dynamics.feedforward.acceleration import AccelerationSource, Differentiator
     from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 
     z = np.zeros((1, model.dof))
@@ -37,7 +41,8 @@ def warm_node_path(model: Any, settings: Any = None, mass_matrix: bool = False) 
     pipeline = FeedforwardPipeline(model, settings=settings)
     pipeline.evaluate_serialized(raw)
     pipeline.shortcut(raw, terms=True)
-    Differentiator(1.0, model.dof).update_one(0, z[0])
+    if settings is None or settings.acceleration_source == AccelerationSource.DIFFERENTIATE:
+        Differentiator(1.0, model.dof).update_one(0, z[0])
     if mass_matrix:
         model.mass_matrix(z[0])
 
@@ -103,7 +108,23 @@ def main() -> int:
         )
         return 1
     print(f"robot_dynamics.warm: compiled and cached {', '.join(done)} in {time.perf_counter() - t0:.1f} s")
+    t0 = time.perf_counter()
+    try:
+        built = ahead.build()
+    except Exception as exc:  # a machine without a C compiler: the node then imports numba and loads its cache
+        print(
+            f"robot_dynamics.warm: the node's kernels were not compiled ahead ({type(exc).__name__}: "
+            f"{_one_line(str(exc))}); the node will use numba's cached kernels, and start slower",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"robot_dynamics.warm: compiled the node's kernels ahead into {built} in {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _one_line(text: str) -> str:
+    lines = [line for line in text.strip().splitlines() if line.strip()]
+    return lines[-1] if lines else text
 
 
 if __name__ == "__main__":

@@ -75,6 +75,6 @@ def test_an_edited_helper_reaches_a_cached_kernel_of_another_module(copy):
     assert _tip_pose_in_a_fresh_process(copy) == (value, 1)  # unchanged sources: the cache is kept and loaded
 
     # Without the guard numba keeps the machine code of tip_pose, whose own file did not change.
-    _edit(kernels / "__init__.py", "\nclear_if_stale()", "\npass")
+    _edit(kernels / "jit.py", "\nclear_if_stale()", "\npass")
     _edit(kernels / "algebra.py", "return x[k] + 1.0\n", "return x[k] + 2.0\n")
     assert _tip_pose_in_a_fresh_process(copy) == (value, 1)  # stale: still cos(1), not cos(2)

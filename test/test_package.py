@@ -89,8 +89,20 @@ def test_colcon_build_compiles_the_kernels_into_numbas_cache(colcon_install):
     cached = {p.name.split(".")[0] for p in kernels.glob("*.nbi")}
     assert {"terms", "configuration", "trees"} <= cached, sorted(cached)
     assert (kernels / "sources.sha256").is_file(), "the cache guard left no stamp"
-    decoders = list((site / "robot_dynamics" / "cdr" / "__pycache__").glob("decode.*.nbi"))
-    assert decoders, "the CDR decoder's kernel was not cached"
+    rowwise = list((site / "robot_dynamics" / "__pycache__").glob("rowwise.*.nbi"))
+    assert rowwise, "the CDR decoder's and the screens' loops were not cached"
+
+
+def test_colcon_build_compiles_the_nodes_kernels_ahead(colcon_install):
+    """The install step also builds the extension module with which the node does not import numba."""
+    site = next((colcon_install / "lib").glob("python3*/site-packages"))
+    code = "from robot_dynamics.dynamics.kernels import ahead; print(ahead.load() is not None)"
+    result = subprocess.run(
+        [sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(site)}, cwd=site, capture_output=True,
+        text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "True", "no up-to-date _ahead module in the install"
 
 
 def test_the_installed_package_finds_its_default_model(colcon_install):

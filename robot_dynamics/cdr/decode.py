@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from robot_dynamics.cdr.layout import (
@@ -83,20 +82,6 @@ def _group(rows: Rows, index: Index, layout: JointStateLayout) -> JointStateGrou
     )
 
 
-@njit(cache=True)
-def _rows_match(rows, template, mask, columns):  # pragma: no cover - compiled
-    """Row i matches when (rows[i] ^ template) & mask is zero at every column of `columns`."""
-    out = np.empty(rows.shape[0], dtype=np.bool_)
-    for i in range(rows.shape[0]):
-        same = True
-        for c in columns:
-            if (rows[i, c] ^ template[c]) & mask[c]:
-                same = False
-                break
-        out[i] = same
-    return out
-
-
 def _matching(rows: Rows, template: Rows, layout: JointStateLayout) -> NDArray[np.bool_]:
     """Rows whose layout bytes equal the template's (compared a 32-bit word at a time where the size allows)."""
     mask = np.zeros(rows.shape[1], dtype=np.uint8)
@@ -105,7 +90,9 @@ def _matching(rows: Rows, template: Rows, layout: JointStateLayout) -> NDArray[n
     template = np.ascontiguousarray(template)
     if rows.shape[1] % 4 == 0 and rows.flags.c_contiguous:
         rows, template, mask = rows.view("<u4"), template.view("<u4"), mask.view("<u4")
-    return _rows_match(rows, template, mask, np.flatnonzero(mask))
+    from robot_dynamics.rowwise import rows_match  # here: importing this module needs no numba
+
+    return rows_match(rows, template, mask, np.flatnonzero(mask))
 
 
 def _decode_one_by_one(

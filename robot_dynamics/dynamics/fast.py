@@ -29,27 +29,29 @@ Structure used for speed (none of it changes the numbers beyond rounding):
 
 The functions here take C-contiguous float64 arrays (RobotModel's checks make them so); the terms' entry points
 raise TypeError for anything else, and RobotModel then converts and calls again. `cache=True` keeps the machine
-code on disk for later processes: importing this module loads the terms' single-thread kernel (compiled for its
-two argument layouts only), and every other kernel loads at its first call. Importing the kernels first clears
-that cache if any of their sources changed since it was filled (kernels/cache.py).
+code on disk for later processes. Importing this module imports no compiled code and not numba: each kernel module
+is imported at the first use of one of its kernels (the terms' one-thread kernel then loads, compiled for its two
+argument layouts only; every other kernel loads at its first call), after the cache is cleared if any of their
+sources changed since it was filled (kernels/cache.py). A process that chose the kernels compiled ahead of time
+(kernels/ahead.py; the node does) calls those for one state and never imports numba unless it needs another kernel.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-import numba
 import numpy as np
-from numba import get_num_threads, parallel_chunksize
 from numpy.typing import NDArray
 
 from robot_dynamics.chain import Chain
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.dynamics.kernels import PLAIN_ROWS, ROWS, WORK_COLUMNS, packed_size
+from robot_dynamics.dynamics.kernels import PLAIN_ROWS, ROWS, WORK_COLUMNS, ahead, packed_size
 from robot_dynamics.dynamics.tables import chain_tables, tree_tables
 from robot_dynamics.errors import ModelError, StateError
-from robot_dynamics.states import ready3
+from robot_dynamics.states import ready1, ready3
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
@@ -58,8 +60,19 @@ NOT_READY = "q, qd and qdd must be C-contiguous float64 arrays of shape (n,) or 
 
 # Below this many samples the thread pool's start-up costs more than the second core gives back.
 _PARALLEL_MIN_SAMPLES = 64
+
+
+def _pool_size() -> int:
+    """numba's NUMBA_NUM_THREADS, found as numba finds it (the environment, else the CPUs this process may use),
+    without importing numba: the node's process does not."""
+    configured = os.environ.get("NUMBA_NUM_THREADS", "").strip()
+    if configured.isdigit() and int(configured) > 0:
+        return int(configured)
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
 # A parallel batch goes in up to 4 chunks per thread (see _chunks), each with its own scratch table.
-_MAX_CHUNKS = 4 * numba.config.NUMBA_NUM_THREADS
+_MAX_CHUNKS = 4 * _pool_size()
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,7 +101,8 @@ class Kernel:
                 raise ModelError(f"Kernel.{name} must be a C-contiguous float64 array of shape {shape}")
         if self.packed[0] != n:
             raise ModelError(f"Kernel.packed must start with the number of joints, {n}")
-        rows = kernels.block_rows(kernels.unpack(self.packed)[1], n)
+        compiled = kernels.one_state()
+        rows = compiled.block_rows(compiled.unpack(self.packed)[1], n)
         if self.rows != rows:
             raise ModelError(f"Kernel.rows must be {rows} for these loads")
 
@@ -101,9 +115,10 @@ class Kernel:
         n = chain.dof
         packed = np.zeros(packed_size(n))
         packed[0] = n
-        table, packed_loads, _ = kernels.unpack(packed)  # views: filled in place
+        compiled = kernels.one_state()
+        table, packed_loads, _ = compiled.unpack(packed)  # views: filled in place
         table[:], packed_loads[:] = links, loads
-        return cls(packed, np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS)), n, kernels.block_rows(loads, n))
+        return cls(packed, np.zeros((_MAX_CHUNKS, n, WORK_COLUMNS)), n, compiled.block_rows(loads, n))
 
     def block(self, *samples: int) -> Matrix:
         """A new output block (rows, *samples, n): uninitialised for a plain chain, whose kernel writes all of it;
@@ -179,6 +194,9 @@ def terms_call(kernel: Kernel) -> Callable[[Vector, Vector, Vector], Matrix]:
     """inverse_dynamics(kernel, q, qd, qdd) as a function of the states alone, what RobotModel calls: one state or a
     small batch goes to the one-thread kernel in one call, its block allocated here and not zeroed (the kernel then
     writes every row, which for so few samples costs less than zeroing); a larger batch to the general path."""
+    compiled = ahead.chosen()
+    if compiled is not None:
+        return _ahead_terms_call(kernel, compiled)
     run, packed, rows, n = kernels.inverse_dynamics, kernel.packed, kernel.rows, kernel.dof
     single = (rows, n)
 
@@ -199,16 +217,38 @@ def terms_call(kernel: Kernel) -> Callable[[Vector, Vector, Vector], Matrix]:
     return terms
 
 
+def _ahead_terms_call(kernel: Kernel, compiled: Any) -> Callable[[Vector, Vector, Vector], Matrix]:
+    """terms_call with the kernels compiled ahead of time: the same calls, behind the type check the JIT's
+    dispatcher makes (ready3; the compiled module makes none); a larger batch to the general path, the JIT's."""
+    one, batch = compiled.inverse_dynamics, compiled.inverse_dynamics_batch
+    packed, rows, n = kernel.packed, kernel.rows, kernel.dof
+
+    def terms(q: Vector, qd: Vector, qdd: Vector) -> Matrix:
+        if not ready3(q, qd, qdd):
+            raise TypeError(NOT_READY)
+        if q.ndim == 1:
+            out = np.empty((rows, n))
+            one(packed, q, qd, qdd, out, False)
+        elif q.ndim == 2 and len(q) < _PARALLEL_MIN_SAMPLES:
+            out = np.empty((rows, len(q), n))
+            batch(packed, q, qd, qdd, out, False)
+        else:
+            return _terms_into(kernel, q, qd, qdd, None)
+        return out
+
+    return terms
+
+
 def _terms_into(kernel: Kernel, q: Vector, qd: Vector, qdd: Vector, out: Matrix | None) -> Matrix:
     """The terms into `out`, or into a new block (zeroed where the chain's kernel leaves rows out), over the thread
     pool for a large batch."""
     zeroed = out is None
     if zeroed:  # for anything but (N, n) arrays of states, the kernel refuses the call below
         out = kernel.block(len(q))
-    if out.ndim == 3 and out.shape[1] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
+    if out.ndim == 3 and out.shape[1] >= _PARALLEL_MIN_SAMPLES and _threads() > 1:
         if not ready3(q, qd, qdd):  # the parallel kernel compiles on demand: only for the layout it is made for
             raise TypeError(NOT_READY)
-        with parallel_chunksize(1):  # hand out the chunks one by one: the machine's other core may be busy
+        with _chunk_by_chunk():
             kernels.inverse_dynamics_parallel(
                 kernel.packed, kernel.chunk_work, q, qd, qdd, out, _chunks(q.shape[0]), zeroed
             )
@@ -225,10 +265,11 @@ def mass_matrix(kernel: Kernel, q: Vector, out: Matrix | None = None) -> Matrix:
     n = kernel.dof
     if q.ndim == 1:
         D = np.empty((n, n)) if out is None else _check_out(out)
-        kernels.mass_matrix(kernel.packed, q, D)
+        compiled = ahead.chosen()  # it does not check types: only for a q that is ready as it is
+        (kernels if compiled is None or not ready1(q) else compiled).mass_matrix(kernel.packed, q, D)
     elif q.ndim == 2:
         D = np.empty((q.shape[0], n, n)) if out is None else _check_out(out)
-        with parallel_chunksize(1):
+        with _chunk_by_chunk():
             kernels.mass_matrix_batch(kernel.packed, kernel.chunk_work, q, D, _chunks(q.shape[0]))
     else:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
@@ -262,8 +303,8 @@ def tree_inverse_dynamics(kernel: TreeKernel, q: Vector, qd: Vector, qdd: Vector
     if q.ndim != 2:
         raise StateError(f"q must have shape (n,) or (N, n), got {q.shape}")
     out = np.zeros((ROWS, q.shape[0], k.dof)) if out is None else _check_out(out)
-    if q.shape[0] >= _PARALLEL_MIN_SAMPLES and get_num_threads() > 1:
-        with parallel_chunksize(1):
+    if q.shape[0] >= _PARALLEL_MIN_SAMPLES and _threads() > 1:
+        with _chunk_by_chunk():
             kernels.tree_inverse_dynamics_parallel(
                 *k.tables(), k.work, k.states, k.partial, q, qd, qdd, out, _chunks(q.shape[0])
             )
@@ -316,7 +357,21 @@ def _chunks(samples: int) -> int:
     """A few contiguous chunks per thread, taken one by one, so a busy core does not hold the batch back; 1 if small."""
     if samples < _PARALLEL_MIN_SAMPLES:
         return 1
-    return min(samples, 4 * get_num_threads())
+    return min(samples, 4 * _threads(), _MAX_CHUNKS)
+
+
+def _threads() -> int:
+    """The thread pool's size now. numba is imported here, by the first batch large enough for the pool."""
+    from numba import get_num_threads
+
+    return get_num_threads()
+
+
+def _chunk_by_chunk() -> Any:
+    """Hand a parallel loop's chunks out one by one: the machine's other core may be busy."""
+    from numba import parallel_chunksize
+
+    return parallel_chunksize(1)
 
 
 __all__ = [

@@ -11,9 +11,9 @@ later one being rejected.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from robot_dynamics.feedforward.checks import NS, Reason, Rejection
@@ -23,36 +23,12 @@ Array = NDArray[np.float64]
 __all__ = ["AccelerationSource", "Differentiator", "backwards_rejection"]
 
 
-@njit(cache=True)
-def _differentiate(stamps, qd, time_constant, state_stamp, state_qd, state_qdd, started):  # pragma: no cover
-    """The filter over the rows in turn; the state arrays carry over between calls and are updated in place.
+def _differentiate(*arguments: Any) -> tuple[Array, NDArray[np.bool_]]:
+    """rowwise.differentiate, imported at the first input to differentiate: every pipeline has a Differentiator,
+    and importing the filter imports numba, which the node otherwise need not."""
+    from robot_dynamics.rowwise import differentiate
 
-    Returns q̈ per row and which rows were rejected for a stamp that is not after the previous one.
-    """
-    n_rows, n = qd.shape
-    out = np.zeros((n_rows, n))
-    backwards = np.zeros(n_rows, dtype=np.bool_)
-    for i in range(n_rows):
-        if not started[0]:
-            started[0] = True
-            state_stamp[0] = stamps[i]
-            for k in range(n):
-                state_qd[k] = qd[i, k]
-                state_qdd[k] = 0.0
-            continue  # q̈ = 0 for the first input
-        dt = (stamps[i] - state_stamp[0]) / 1e9
-        if dt <= 0.0:
-            backwards[i] = True
-        else:
-            alpha = dt / (dt + time_constant)
-            for k in range(n):
-                raw = (qd[i, k] - state_qd[k]) / dt
-                state_qdd[k] = state_qdd[k] + alpha * (raw - state_qdd[k])
-                out[i, k] = state_qdd[k]
-        state_stamp[0] = stamps[i]
-        for k in range(n):
-            state_qd[k] = qd[i, k]
-    return out, backwards
+    return differentiate(*arguments)
 
 
 class Differentiator:

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 Vector = NDArray[np.float64]
@@ -207,22 +206,12 @@ def non_finite(
 
 def finite_rows(*arrays: NDArray[np.float64]) -> NDArray[np.bool_]:
     """For (N, n) arrays: which rows are finite in all of them (the batch form of `non_finite`'s screen)."""
+    from robot_dynamics.rowwise import and_finite_rows  # here: importing this module needs no numba
+
     finite = np.ones(arrays[0].shape[0], dtype=bool)
     for a in arrays:
-        _and_finite_rows(np.ascontiguousarray(a, dtype=np.float64), finite)
+        and_finite_rows(np.ascontiguousarray(a, dtype=np.float64), finite)
     return finite
-
-
-@njit(cache=True)
-def _and_finite_rows(a: NDArray[np.float64], finite: NDArray[np.bool_]) -> None:
-    """finite[i] &= every a[i, k] is finite: one pass, no (N, n) temporaries (numpy's isfinite().all(axis=1)
-    makes one and reduces it along the short axis)."""
-    for i in range(a.shape[0]):
-        if finite[i]:
-            for k in range(a.shape[1]):
-                if not math.isfinite(a[i, k]):
-                    finite[i] = False
-                    break
 
 
 def too_old(stamp_ns: int, now_ns: int, max_age: float) -> Rejection | None:

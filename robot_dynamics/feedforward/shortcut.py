@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 
 from robot_dynamics.cdr.encode import MessageTemplate
 from robot_dynamics.cdr.layout import STAMP, JointStateLayout
-from robot_dynamics.dynamics import fast
-from robot_dynamics.dynamics.kernels import message as compiled
+from robot_dynamics.dynamics import fast, kernels
+from robot_dynamics.dynamics.kernels.layout import TAKEN
 from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.checks import JointMatcher
 from robot_dynamics.feedforward.outputs import ALL_TERMS, EFFORT_COMMANDS, Encoder
@@ -50,6 +50,8 @@ class CommandShortcut:
         self._terms = np.zeros(0, np.uint8)  # the layout's ~/terms message, once learned
         self.layout: JointStateLayout | None = None  # the layout taken, once learned
         self._args: tuple[object, ...] = ()
+        # Compiled ahead or by the JIT (kernels.one_state): every argument is an array made here, of its types.
+        self._command = kernels.one_state().command_from_message
 
     @classmethod
     def of(
@@ -104,7 +106,7 @@ class CommandShortcut:
         if self.layout is None:
             return None
         wanted = self._terms if terms else _NONE
-        if compiled.command_from_message(np.frombuffer(raw, np.uint8), *self._args, wanted) != compiled.TAKEN:
+        if self._command(np.frombuffer(raw, np.uint8), *self._args, wanted) != TAKEN:
             return None
         return self._message.tobytes(), (self._terms.tobytes() if terms else None)
 

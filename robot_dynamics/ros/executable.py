@@ -1,5 +1,6 @@
 """`inverse_dynamics_node`, the executable: `--help` (every parameter with its default, every topic) is answered
-without loading rclpy, numpy or numba; anything else starts the node (robot_dynamics.ros.node.main)."""
+without loading rclpy, numpy or numba; anything else starts the node (robot_dynamics.ros.node.main) with the
+kernels compiled ahead of time when the install built them (robot_dynamics/dynamics/kernels/ahead.py)."""
 
 from __future__ import annotations
 
@@ -52,6 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if wants_help(argv):
         parser().print_help()
         return 0
+    from robot_dynamics.dynamics.kernels import ahead
+
+    ahead.choose()  # before any model exists: the node's kernels compiled ahead, if installed (no numba to import)
     from robot_dynamics.ros.node import main as run_node
 
     return run_node(argv)

@@ -35,6 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from robot_dynamics.dynamics import kernels
 from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.evaluation import Evaluation
@@ -147,7 +148,8 @@ class InverseDynamicsNode(Node):
         self.get_logger().info(
             f"ready: {model.describe()}; joints {', '.join(pipeline.joint_names)}; "
             f"{self.resolve_topic_name(INPUT_TOPIC)} → {self.resolve_topic_name(EFFORT_COMMANDS.topic)}; "
-            f"acceleration_source {self.config.acceleration_source}"
+            f"acceleration_source {self.config.acceleration_source}; "
+            f"kernels {kernels.in_use()}"
         )
 
     def _qos_overridable(self, create: Any, msg_type: Any, topic: str, *args: Any, **kwargs: Any) -> Any:

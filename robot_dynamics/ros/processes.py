@@ -133,12 +133,12 @@ def ros_environment(
 
 
 def node_executable() -> list[str]:
-    """The console script next to this interpreter, else `python -m robot_dynamics.ros.node` (same code)."""
+    """The console script next to this interpreter, else `python -m robot_dynamics.ros.executable` (same code)."""
     script = Path(sys.executable).parent / EXECUTABLE
     if script.is_file():
         return [str(script)]
     found = shutil.which(EXECUTABLE)
-    return [found] if found else [sys.executable, "-m", "robot_dynamics.ros.node"]
+    return [found] if found else [sys.executable, "-m", "robot_dynamics.ros.executable"]
 
 
 @dataclass

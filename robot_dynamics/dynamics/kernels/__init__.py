@@ -15,25 +15,23 @@ never in use by two calls at once.
     terms.py          the terms of a chain: inverse_dynamics, inverse_dynamics_parallel
     configuration.py  mass_matrix, mass_matrix_batch, tip_jacobian, tip_pose
     trees.py          the same for mimic joints and moving branches: tree_*
+    message.py        the node's shortcut: a serialized JointState to τ and its messages in one call
     cache.py          the guard that clears numba's disk cache of these modules when any of their sources changed
+    jit.py            numba's decorators, which every module above imports after the guard has run
+    ahead.py          the node's entry points compiled ahead of time, so that its process need not import numba
 
-This package's names below are the kernels' public face (fast.py and tables.py import them from here).
+This package's names below are the kernels' public face (fast.py and tables.py import them from here); a compiled
+one is imported at its first use.
 """
 
 from __future__ import annotations
 
-from robot_dynamics.dynamics.kernels.cache import clear_if_stale
+import importlib
+import sys
+from typing import Any
 
-clear_if_stale()  # before the first module with compiled code is imported (terms.py compiles at its import)
-
-from robot_dynamics.dynamics.kernels.algebra import unpack  # noqa: E402
-from robot_dynamics.dynamics.kernels.configuration import (  # noqa: E402
-    mass_matrix,
-    mass_matrix_batch,
-    tip_jacobian,
-    tip_pose,
-)
-from robot_dynamics.dynamics.kernels.layout import (  # noqa: E402
+from robot_dynamics.dynamics.kernels import ahead
+from robot_dynamics.dynamics.kernels.layout import (
     DRIVE_COLUMNS,
     FIRST,
     FRAME,
@@ -55,18 +53,51 @@ from robot_dynamics.dynamics.kernels.layout import (  # noqa: E402
     load_size,
     packed_size,
 )
-from robot_dynamics.dynamics.kernels.terms import (  # noqa: E402
-    block_rows,
-    inverse_dynamics,
-    inverse_dynamics_parallel,
-)
-from robot_dynamics.dynamics.kernels.trees import (  # noqa: E402
-    tree_inverse_dynamics,
-    tree_inverse_dynamics_parallel,
-    tree_mass_matrix,
-    tree_tip_jacobian,
-    tree_tip_pose,
-)
+
+# The compiled entry points and the module of each, imported at the first use of one of its names, not with this
+# package: that imports numba, which a process using only the kernels compiled ahead (ahead.py) never does.
+_ENTRY_POINTS = {
+    "unpack": "algebra",
+    "mass_matrix": "configuration",
+    "mass_matrix_batch": "configuration",
+    "tip_jacobian": "configuration",
+    "tip_pose": "configuration",
+    "block_rows": "terms",
+    "inverse_dynamics": "terms",
+    "inverse_dynamics_parallel": "terms",
+    "tree_inverse_dynamics": "trees",
+    "tree_inverse_dynamics_parallel": "trees",
+    "tree_mass_matrix": "trees",
+    "tree_tip_jacobian": "trees",
+    "tree_tip_pose": "trees",
+    "command_from_message": "message",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _ENTRY_POINTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # the next lookup finds it without this function
+    return value
+
+
+def one_state() -> Any:
+    """Where this process's calls for one state go: the module compiled ahead if it chose it (ahead.choose), else
+    this package, the JIT. Both have unpack, block_rows, inverse_dynamics (the module: one state, and
+    inverse_dynamics_batch for a small batch), mass_matrix (one configuration) and command_from_message."""
+    module = ahead.chosen()
+    return sys.modules[__name__] if module is None else module
+
+
+def in_use() -> str:
+    """What this process's kernels run on so far, in words (the node's ready line)."""
+    jit = "numba" in sys.modules
+    if ahead.chosen() is None:
+        return "numba JIT"
+    return "compiled ahead and numba JIT" if jit else "compiled ahead"
+
 
 __all__ = [
     "DRIVE_COLUMNS",
@@ -87,12 +118,16 @@ __all__ = [
     "ROWS",
     "SIGMA",
     "WORK_COLUMNS",
+    "ahead",
     "block_rows",
+    "command_from_message",
+    "in_use",
     "inverse_dynamics",
     "inverse_dynamics_parallel",
     "load_size",
     "mass_matrix",
     "mass_matrix_batch",
+    "one_state",
     "packed_size",
     "tip_jacobian",
     "tip_pose",

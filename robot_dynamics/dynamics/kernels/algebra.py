@@ -8,8 +8,7 @@ numba prunes the branch of the other number of dimensions at compile time.
 
 from __future__ import annotations
 
-from numba import njit
-
+from robot_dynamics.dynamics.kernels.jit import njit
 from robot_dynamics.dynamics.kernels.layout import LINK_COLUMNS, WORK_COLUMNS
 
 

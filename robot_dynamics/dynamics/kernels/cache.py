@@ -3,7 +3,8 @@
 numba checks a cached function against its own file only, so a kernel inlining a helper from another module would
 load stale machine code after an edit of that helper alone: the package stamps the digest of all its sources instead.
 
-`clear_if_stale` runs from the package's `__init__`, before any module with compiled code is imported. It finds the
+`clear_if_stale` runs from jit.py, which every module with compiled code imports its decorators from, so it runs
+before the first of them is imported, whichever that is (this module itself imports numba only then). It finds the
 directory numba caches these modules in the way numba does (NUMBA_CACHE_DIR, else the `__pycache__` next to them
 when writable, else the user-wide cache), compares the sha256 of the sources with the stamp kept there, and on a
 difference (or without a stamp) deletes those modules' cache files (`<module>.<function>-<line>.py<ver>.nbi`, and
@@ -17,16 +18,12 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from numba.core import caching
-
 from robot_dynamics import errors, spatial
 
 PACKAGE = Path(__file__).parent
 # Besides the package's own modules, the kernels freeze StateError and REVOLUTE into their machine code.
 FROZEN_FROM = (Path(errors.__file__), Path(spatial.__file__))
 STAMP = "sources.sha256"
-# numba's locators in the order it tries them (its class is CacheImpl in numba 0.68, _CacheImpl in older releases).
-_LOCATORS = (caching.CacheImpl if hasattr(caching, "CacheImpl") else caching._CacheImpl)._locator_classes
 
 
 def sources_digest(paths: Iterable[Path]) -> str:
@@ -37,9 +34,17 @@ def sources_digest(paths: Iterable[Path]) -> str:
     return digest.hexdigest()
 
 
+def kernel_sources(package: Path = PACKAGE) -> list[Path]:
+    """The package's modules, in the order of their names."""
+    return sorted(package.glob("*.py"))
+
+
 def cache_directory(source: Path) -> Path | None:
     """Where numba caches the functions of `source`: its own locators, tried in its own order; None if none fits."""
-    for locator in _LOCATORS:
+    from numba.core import caching
+
+    # numba's locators in the order it tries them (its class is CacheImpl in numba 0.68, _CacheImpl before).
+    for locator in (caching.CacheImpl if hasattr(caching, "CacheImpl") else caching._CacheImpl)._locator_classes:
         found = locator.from_function(cache_directory, str(source))  # the function only names a first line
         if found is not None:
             return Path(found.get_cache_path())
@@ -48,7 +53,7 @@ def cache_directory(source: Path) -> Path | None:
 
 def clear_if_stale(package: Path = PACKAGE, frozen_from: Iterable[Path] = FROZEN_FROM) -> bool:
     """Delete the cached machine code of the package's modules if their sources changed; whether it did."""
-    modules = sorted(package.glob("*.py"))
+    modules = kernel_sources(package)
     directory = cache_directory(modules[0])
     if directory is None:
         return False

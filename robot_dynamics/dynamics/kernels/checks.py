@@ -4,8 +4,8 @@ the states are finite and that their shapes agree with the chain and with the ou
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from robot_dynamics.dynamics.kernels.jit import njit
 from robot_dynamics.errors import StateError
 
 

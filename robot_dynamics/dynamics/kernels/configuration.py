@@ -3,11 +3,10 @@ Jacobian and the tip's pose, each a forward pass (mode BODIES or GEOMETRY) and a
 
 from __future__ import annotations
 
-from numba import njit, prange
-
 from robot_dynamics.dynamics.kernels.algebra import _add, _cross, _dot, _load, unpack
 from robot_dynamics.dynamics.kernels.checks import _check_configurations
 from robot_dynamics.dynamics.kernels.forward import _forward_pass, _tip_point, _twist_wrench
+from robot_dynamics.dynamics.kernels.jit import njit, prange
 from robot_dynamics.dynamics.kernels.layout import (
     BODIES,
     GEOMETRY,

@@ -9,9 +9,9 @@ Every function here is `inline="always"`: left to LLVM they stay calls that pass
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from robot_dynamics.dynamics.kernels.algebra import _add, _at, _axpy, _cross, _dot, _store, _sym_apply
+from robot_dynamics.dynamics.kernels.jit import njit
 from robot_dynamics.dynamics.kernels.layout import (
     _IDENTITY,
     BODIES,

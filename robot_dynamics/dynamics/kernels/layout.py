@@ -55,6 +55,13 @@ ROWS = 7
 PLAIN_TOTAL = 3
 PLAIN_ROWS = 4
 
+# The node's shortcut (message.py): its outcomes, and the fields of its `fields` argument: the input's size, where
+# its position, velocity and effort arrays start (effort −1: q̈ = 0), where a JointState's header.stamp is (int32
+# sec, uint32 nanosec; the input's and the terms message's alike), where τ goes in the command message and the terms
+# in the terms message, and whether τ is clamped to the limits.
+TAKEN, NOT_TAKEN, CLAMPED = 0, 1, 2
+SIZE, POSITION, VELOCITY, EFFORT, STAMP, DATA, TERMS_DATA, CLAMP = range(8)
+
 
 def load_size(n: int) -> int:
     """The length of the loads vector of an n-joint chain."""

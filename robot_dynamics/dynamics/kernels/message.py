@@ -10,26 +10,32 @@ gives the reason: this call only takes inputs whose outcome it knows is the full
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from robot_dynamics.dynamics.kernels.algebra import unpack
 from robot_dynamics.dynamics.kernels.checks import _all_finite
+from robot_dynamics.dynamics.kernels.jit import njit
 from robot_dynamics.dynamics.kernels.layout import (
+    CLAMP,
+    CLAMPED,
+    DATA,
+    EFFORT,
+    NOT_TAKEN,
     PLAIN_ROWS,
     PLAIN_TOTAL,
+    POSITION,
     ROW_CORIOLIS,
     ROW_GRAVITY,
     ROW_INERTIA,
     ROW_TOTAL,
     ROWS,
+    SIZE,
+    STAMP,
+    TAKEN,
+    TERMS_DATA,
+    VELOCITY,
 )
 from robot_dynamics.dynamics.kernels.terms import _samples_into
 
-TAKEN, NOT_TAKEN, CLAMPED = 0, 1, 2
-# fields: the input's size, where its position, velocity and effort arrays start (effort −1: q̈ = 0), where a
-# JointState's header.stamp is (int32 sec, uint32 nanosec; the input's and the terms message's alike), where τ goes
-# in the command message and the terms in the terms message, and whether τ is clamped to the limits.
-SIZE, POSITION, VELOCITY, EFFORT, STAMP, DATA, TERMS_DATA, CLAMP = range(8)
 NS = 1_000_000_000
 # The terms message holds the block's rows (ROWS of them, in the full block's order), then the command. Where each
 # of those rows is in a plain chain's block (PLAIN_ROWS: D q̈, h, C, τ); −1: a load's row, zero.

@@ -9,11 +9,11 @@ kernel compiles (or loads) at its first call.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange, types
 
 from robot_dynamics.dynamics.kernels.algebra import _add, _at, _axpy, _cross, _dot, _load, _put, unpack
 from robot_dynamics.dynamics.kernels.checks import _check_states
 from robot_dynamics.dynamics.kernels.forward import _forward_pass, _tip_point
+from robot_dynamics.dynamics.kernels.jit import njit, prange, types
 from robot_dynamics.dynamics.kernels.layout import (
     DRIVE_COLUMNS,
     FRICTION_COLUMNS,

@@ -12,11 +12,10 @@ tip and carries the tip and the wrench; the friction and the drives are the inde
 
 from __future__ import annotations
 
-from numba import njit, prange
-
 from robot_dynamics.dynamics.kernels.algebra import _at, _put
 from robot_dynamics.dynamics.kernels.checks import _check_configurations, _check_states
 from robot_dynamics.dynamics.kernels.configuration import _mass_matrix_into, _tip_jacobian_into, _tip_pose_into
+from robot_dynamics.dynamics.kernels.jit import njit, prange
 from robot_dynamics.dynamics.kernels.layout import (
     DRIVE_COLUMNS,
     FRICTION_COLUMNS,
