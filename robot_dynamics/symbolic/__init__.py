@@ -21,8 +21,7 @@ imports cli.py, builds its parser without sympy, an optional dependency.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from robot_dynamics.lazy import lazy_names
 
 FORMATS = ("text", "latex", "python", "c")
 
@@ -44,15 +43,7 @@ _HOMES = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{home}"), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_HOMES])
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)
 
 
 __all__ = ["FORMATS", *sorted(_HOMES)]

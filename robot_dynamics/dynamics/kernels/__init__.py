@@ -26,7 +26,6 @@ one is imported at its first use.
 
 from __future__ import annotations
 
-import importlib
 import sys
 from typing import Any
 
@@ -53,6 +52,7 @@ from robot_dynamics.dynamics.kernels.layout import (
     load_size,
     packed_size,
 )
+from robot_dynamics.lazy import lazy_names
 
 # The compiled entry points and the module of each, imported at the first use of one of its names, not with this
 # package: that imports numba, which a process using only the kernels compiled ahead (ahead.py) never does.
@@ -74,13 +74,7 @@ _ENTRY_POINTS = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _ENTRY_POINTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value  # the next lookup finds it without this function
-    return value
+__getattr__, __dir__ = lazy_names(__name__, _ENTRY_POINTS)
 
 
 def one_state() -> Any:
