@@ -3,7 +3,7 @@
 Importing numba and loading its cached machine code takes a second or more; the node starts often and computes one
 state at a time. The install step (robot_dynamics.warm) compiles the entry points below with numba's `pycc` into
 `_ahead.<python tag>.so` beside this file: the same functions as the JIT's, from the same sources, for the same
-argument types, so the same machine instructions for the same arithmetic (a test checks the outputs bit for bit).
+argument types and the same CPU: the same arithmetic in the same order (a test checks the outputs bit for bit).
 
 The module is used only when a process asks for it (`choose`, which the node's executable calls before it builds a
 model) and its stamp matches: the kernels' sources, numba's version and this machine's CPU, since it is compiled for
