@@ -12,6 +12,7 @@ from pathlib import Path
 import numba
 import numpy as np
 import pytest
+from bagutil import panda_urdf
 from conftest_ros import CONFIG, ros_env  # noqa: F401 (fixtures)
 
 from robot_dynamics import load_model
@@ -22,7 +23,7 @@ from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 from robot_dynamics.feedforward.settings import PipelineSettings
 from robot_dynamics.sources import default_model_path
 
-PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+PANDA = str(panda_urdf())  # the example-robot-data wheel's file, found without the ament index
 ARM = load_model(default_model_path())
 
 
@@ -46,9 +47,7 @@ def chosen(compiled, monkeypatch):
 
 
 def _models():
-    from robot_dynamics.ros.model_file import resolve_model_file
-
-    panda = load_model(resolve_model_file(PANDA), tip_link="panda_hand")
+    panda = load_model(PANDA, tip_link="panda_hand")
     n = panda.dof
     return {
         "two-link arm": ARM,
@@ -184,9 +183,8 @@ from robot_dynamics import load_model
 from robot_dynamics.cdr.encode import jointstates
 from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 from robot_dynamics.feedforward.settings import PipelineSettings
-from robot_dynamics.ros.model_file import resolve_model_file
 from robot_dynamics.warm import warm_node_path
-model = load_model(resolve_model_file({PANDA!r}), tip_link="panda_hand")
+model = load_model({PANDA!r}, tip_link="panda_hand")
 warm_node_path(model, PipelineSettings())
 pipeline = FeedforwardPipeline(model)
 z = np.full((1, model.dof), 0.3)
