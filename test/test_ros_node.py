@@ -669,6 +669,21 @@ def test_sigint_and_sigterm_end_the_node_cleanly_within_2_s(ros_env, probe, sig,
         process.stop()
 
 
+def test_two_signals_back_to_back_end_the_node_cleanly_within_2_s(ros_env, probe):
+    """Ctrl-C pressed twice, or SIGTERM just after SIGINT: the second runs the handler inside the first, which must
+    not wait for anything (a handler that took a lock once left a node running for good)."""
+    namespace = "/stop_twice"
+    process = start_node(ros_env, "stop_twice", ["--params-file", ARM_PARAMS, "-r", f"__ns:={namespace}"])
+    try:
+        wire = Wire(probe, process, namespace, ["joint1", "joint2"]).connect()
+        wire.send(wire.state(*GOOD))
+        os.kill(process.pid, signal.SIGINT)
+        code, seconds = process.signal_and_wait(signal.SIGTERM, timeout=SIGNAL_DEADLINE)
+        assert code == 0, f"exit code {code} after {seconds:.2f} s:\n{process.output()[-2000:]}"
+    finally:
+        process.stop()
+
+
 # ------------------------------------------------------------------------------------ the demo, the launch file
 def _demo_node_pid() -> int:
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):

@@ -24,14 +24,15 @@ EXIT_CONFIG_ERROR = 2
 
 
 class StopRequest:
-    """SIGINT and SIGTERM set an event that the spin loop checks at least every SPIN_TIMEOUT seconds.
+    """SIGINT and SIGTERM set a flag that the spin loop checks at least every SPIN_TIMEOUT seconds.
 
     rclpy's own handlers are not installed (SignalHandlerOptions.NO): ours are plain Python handlers, which run in
-    the main thread as soon as spin_once returns, whatever the executor.
+    the main thread as soon as spin_once returns, whatever the executor. The handler only assigns: a second signal
+    runs the handler again inside the first, and one that took a lock (threading.Event.set does) would wait forever
+    for the lock its own thread holds — seen in CI as a node left running after two signals.
     """
 
     def __init__(self) -> None:
-        self.event = threading.Event()
         self.signal: int | None = None
 
     def install(self) -> StopRequest:
@@ -41,10 +42,9 @@ class StopRequest:
 
     def _handle(self, signum: int, _frame: object) -> None:
         self.signal = signum
-        self.event.set()
 
     def is_set(self) -> bool:
-        return self.event.is_set()
+        return self.signal is not None
 
 
 def make_executor(kind: str, context: Any = None) -> Executor:
