@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from robot_dynamics.dynamics.kernels import ahead
+from robot_dynamics.errors import one_line
 
 MIMIC_URDF = """<robot name="warm">
   <link name="base"/>
@@ -114,17 +115,12 @@ def main() -> int:
     except Exception as exc:  # a machine without a C compiler: the node then imports numba and loads its cache
         print(
             f"robot_dynamics.warm: the node's kernels were not compiled ahead ({type(exc).__name__}: "
-            f"{_one_line(str(exc))}); the node will use numba's cached kernels, and start slower",
+            f"{one_line(exc, last=True)}); the node will use numba's cached kernels, and start slower",
             file=sys.stderr,
         )
         return 1
     print(f"robot_dynamics.warm: compiled the node's kernels ahead into {built} in {time.perf_counter() - t0:.1f} s")
     return 0
-
-
-def _one_line(text: str) -> str:
-    lines = [line for line in text.strip().splitlines() if line.strip()]
-    return lines[-1] if lines else text
 
 
 if __name__ == "__main__":

@@ -159,3 +159,13 @@ def test_the_node_executable_refuses_a_sample_of_the_files(executables, folder, 
 def test_the_process_command_refuses_a_sample_of_the_files(executables, folder, case_id):
     code, stderr = executables[("process", case_id)]
     assert_refused(BY_ID[case_id], folder, code, stderr, "robot-dynamics process: error: ")
+
+
+def test_a_problem_is_quoted_as_one_line_named_and_cut():
+    """errors.one_line: what every refusal above quotes from a parser or a library."""
+    from robot_dynamics.errors import one_line
+
+    assert one_line(ValueError("bad\n   value\tat 3")) == "bad value at 3"
+    assert one_line(KeyError()) == "KeyError"  # an exception without text is named by its type
+    assert one_line("x" * 20, limit=8) == "xxxxxxx…"
+    assert one_line("compiling\n  step 2\nerror: no cc\n\n", last=True) == "error: no cc"

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from robot_dynamics.bags.bag_errors import METADATA, explain, metadata_problem
 from robot_dynamics.bags.mcap_bulk import McapRecords, count_block, encoded_batch, flush_pending_index, mcap_block
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, one_line
 
 if TYPE_CHECKING:
     from robot_dynamics.cdr.encode import Encoded
@@ -217,10 +217,6 @@ def _check_rows(chunk: list[tuple[Any, int, bytes]], path: Path, before: int) ->
         )
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
-
-
 # ---------------------------------------------------------------------------------------------- QoS
 _NS = 1_000_000_000
 
@@ -287,7 +283,7 @@ class BagWriter:
             self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=plugin)
             self._writer.open()
         except (WriterError, OSError) as exc:
-            raise BagError(f"cannot create bag {self.path}: {_one_line(exc)}") from None
+            raise BagError(f"cannot create bag {self.path}: {one_line(exc)}") from None
         self._types: Any = None
         self._records: McapRecords | None = None  # the mcap record buffer, reused while the layouts stay
         self.bulk = _bulk_path(self._writer) if bulk else "per-message"

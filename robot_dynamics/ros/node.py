@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, one_line
 from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.evaluation import Evaluation
 from robot_dynamics.feedforward.outputs import (
@@ -349,10 +349,6 @@ def _show(value: Any) -> str:
     return str(list(value)) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else repr(value)
 
 
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
 # ---------------------------------------------------------------------------------------------- running it
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """The non-ROS arguments (only --help); everything after --ros-args is rclpy's."""
@@ -378,7 +374,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             node = InverseDynamicsNode()
         except ModelError as exc:
-            print(f"{EXECUTABLE}: error: {_one_line(str(exc))}", file=sys.stderr)
+            print(f"{EXECUTABLE}: error: {one_line(exc)}", file=sys.stderr)
             return EXIT_CONFIG_ERROR
         executor = make_executor(node.config.executor, node.context)
         executor.add_node(node)

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, one_line
 from robot_dynamics.model import RobotModel
 from robot_dynamics.sim import mjcf
 
@@ -96,7 +96,7 @@ class SimRobot:
         try:
             self.mj = spec.compile()
         except ValueError as exc:
-            raise ModelError(f"MuJoCo does not compile it: {_one_line(exc)}", source=source) from None
+            raise ModelError(f"MuJoCo does not compile it: {one_line(exc)}", source=source) from None
         if mismatch.mass_scale != 1.0:  # the compiled inertias are what mj_step reads: scaling them is the mismatch
             self.mj.body_mass[:] *= mismatch.mass_scale
             self.mj.body_inertia[:] *= mismatch.mass_scale
@@ -135,7 +135,7 @@ class SimRobot:
         try:
             spec = mujoco.MjSpec.from_string(prepared)
         except ValueError as exc:
-            raise ModelError(f"MuJoCo does not read it: {_one_line(exc)}", source=str(path)) from None
+            raise ModelError(f"MuJoCo does not read it: {one_line(exc)}", source=str(path)) from None
         return cls(spec, model, model.tip_link, source=str(path), kind="urdf", **options)  # type: ignore[arg-type]
 
     def _fixed_rotation(self, body: str, source: str) -> NDArray[np.float64]:
@@ -211,7 +211,3 @@ def _attach_payload(spec: mujoco.MjSpec, tip_body: str, payload: Payload, source
     body.ipos = list(payload.com)
     body.fullinertia = payload.inertia
     body.explicitinertial = True
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())

@@ -9,7 +9,6 @@ signal (what the interrupted code broke on its way out) is taken for the stop to
 
 from __future__ import annotations
 
-import threading
 from types import FrameType
 
 from robot_dynamics.bags.signals import GracefulStop
@@ -23,27 +22,26 @@ class StopSignals(GracefulStop):
     """The bag tools' handlers (installed inside, the previous ones back on exit), but the first signal stops the
     sim now, raising Stopped, and is recorded for raise_if_stopped."""
 
-    received = threading.Event()  # one per process, as the handlers are
+    received: int | None = None  # one per process, as the handlers are; a plain value, as the handler takes no lock
 
     def _handle(self, signum: int, _frame: FrameType | None) -> None:
-        self.signal = signum
-        StopSignals.received.set()
+        self.signal = StopSignals.received = signum
         raise Stopped()
 
     def __enter__(self) -> StopSignals:
-        StopSignals.received.clear()
+        StopSignals.received = None
         super().__enter__()
         return self
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, trace: object) -> None:
-        stopped = StopSignals.received.is_set()
+        stopped = StopSignals.received is not None
         super().__exit__(kind, error, trace)
-        StopSignals.received.clear()
+        StopSignals.received = None
         if stopped and isinstance(error, Exception):
             raise Stopped() from error  # after a stop signal, what broke on the way out is the stop (exit 130)
 
 
 def raise_if_stopped() -> None:
     """Stopped, if a signal came since the sim started: one the executor swallowed is raised here again."""
-    if StopSignals.received.is_set():
+    if StopSignals.received is not None:
         raise Stopped()

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from robot_dynamics.errors import ModelError
+from robot_dynamics.errors import ModelError, one_line
 
 MAX_PROBLEM = 160  # characters of PyYAML's own wording quoted in an error
 
@@ -38,16 +38,11 @@ def load_yaml(path: str | Path) -> Any:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
-        raise ModelError(f"not valid YAML{at}: {_one_line(problem)}", source=source) from None
+        raise ModelError(f"not valid YAML{at}: {one_line(problem, limit=MAX_PROBLEM)}", source=source) from None
     except RecursionError:
         raise ModelError("not usable YAML: it is nested too deeply for the parser", source=source) from None
     except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise ModelError(f"not usable YAML: {_one_line(str(exc))}", source=source) from None
-
-
-def _one_line(text: str) -> str:
-    words = " ".join(str(text).split())
-    return words if len(words) <= MAX_PROBLEM else words[: MAX_PROBLEM - 1] + "…"
+        raise ModelError(f"not usable YAML: {one_line(exc, limit=MAX_PROBLEM)}", source=source) from None
 
 
 __all__ = ["load_yaml"]
