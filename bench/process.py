@@ -7,10 +7,11 @@ For each input storage format it prints the time to only read and decode the bag
 `process`, up to the model), the time to process it (read, decode, validate, the model, encode, write the output
 bag — mcap, the default — with the node's five topics), their ratio, and messages per second end to end; for a
 sqlite3 input also one run with sqlite3 output. Targets: ≥ 100 000 messages/s end to end,
-and processing ≤ 1.5× the bare read. Runs of the two are interleaved and the medians reported, because the
-machine is shared and noisy (the ratio is the median of each back-to-back pair's ratio); a warm-up run first
-loads numba's compiled code. The last line times the
-command line itself once, interpreter start-up and imports included.
+and processing ≤ 1.5× the bare read. For comparison it also times rosbags' own reader with the same decode (an
+mcap input is read a chunk at a time by the bare read and by `process`, not through rosbags' reader). Runs are
+interleaved and the medians reported, because the machine is shared and noisy (a ratio is the median of each
+back-to-back pair's ratio); a warm-up run first loads numba's compiled code. The last line times the command
+line itself once, interpreter start-up and imports included.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ sys.path.insert(0, str(ROOT))
 from robot_dynamics.bags.bagfile import BagWriter  # noqa: E402
 from robot_dynamics.bags.node_setup import NodeOptions  # noqa: E402
 from robot_dynamics.bags.process import ProcessOptions, process  # noqa: E402
-from robot_dynamics.bags.reading import read_and_decode  # noqa: E402
+from robot_dynamics.bags.reading import BATCH_SIZE, read_and_decode  # noqa: E402
+from robot_dynamics.cdr.decode import decode_jointstates  # noqa: E402
 from robot_dynamics.cdr.encode import jointstates  # noqa: E402
 from robot_dynamics.trajectory import SineTrajectory  # noqa: E402
 
@@ -73,6 +75,20 @@ def time_read(bag: Path) -> float:
     return time.perf_counter() - t0
 
 
+def time_rosbags_read(bag: Path) -> float:
+    """rosbags' own reader (a generator step per message) and the same decode: what reading costs without the bulk
+    path, for comparison."""
+    from rosbags.rosbag2 import Reader
+
+    t0 = time.perf_counter()
+    with Reader(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == "/joint_states"]
+        datas = [data for _, _, data in reader.messages(connections=connections)]
+    for start in range(0, len(datas), BATCH_SIZE):
+        decode_jointstates(datas[start : start + BATCH_SIZE])
+    return time.perf_counter() - t0
+
+
 def time_process(bag: Path, out: Path, node: NodeOptions, storage: str = "mcap") -> tuple[float, str]:
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
@@ -90,12 +106,13 @@ def bench_storage(work: Path, storage: str, messages: int, repeat: int, node: No
     warm = work / f"warm_{storage}"
     generate_bag(warm, 2000, storage)
     time_process(warm, work / f"warm_out_{storage}", node)  # numba's cache, imports, the model's derived arrays
-    reads, procs = [], []
+    reads, procs, rosbags_reads = [], [], []
     writer = ""
     for _ in range(repeat):
         reads.append(time_read(bag))
         seconds, writer = time_process(bag, work / f"output_{storage}", node)
         procs.append(seconds)
+        rosbags_reads.append(time_rosbags_read(bag))
     read, proc = statistics.median(reads), statistics.median(procs)
     # The load on a shared machine drifts: the ratio is the median of each back-to-back pair's ratio.
     rate, ratio = messages / proc, statistics.median(p / r for p, r in zip(procs, reads))
@@ -112,6 +129,12 @@ def bench_storage(work: Path, storage: str, messages: int, repeat: int, node: No
         f"[{storage}] process / read     : {ratio:6.2f}x (median of the pairs)   "
         f"targets: ≥ {TARGET_RATE:,.0f} msg/s {'met' if ok_rate else 'MISSED'}, "
         f"≤ {TARGET_RATIO}x {'met' if ok_ratio else 'MISSED'}"
+    )
+    rosbags_read = statistics.median(rosbags_reads)
+    print(
+        f"[{storage}] for comparison, rosbags' own reader + decode: {rosbags_read:6.3f} s "
+        f"({messages / rosbags_read:,.0f} msg/s); process / that: "
+        f"{statistics.median(p / r for p, r in zip(procs, rosbags_reads)):.2f}x"
     )
     if storage == "sqlite3":  # for comparison: the output in sqlite3 too (each message one INSERT into an index)
         seconds, writer = time_process(bag, work / "output_sqlite3_sqlite3", node, "sqlite3")

@@ -30,8 +30,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_dynamics.bags import mcap_chunks
 from robot_dynamics.bags.bag_errors import METADATA, explain, metadata_problem
 from robot_dynamics.bags.mcap_bulk import McapRecords, count_block, encoded_batch, flush_pending_index, mcap_block
+from robot_dynamics.bags.mcap_chunks import Columns
 from robot_dynamics.errors import ModelError, one_line
 
 if TYPE_CHECKING:
@@ -39,7 +41,7 @@ if TYPE_CHECKING:
 
 STORAGES = ("mcap", "sqlite3")
 BAG_VERSION = 9  # rosbag2's metadata version in Jazzy
-BULK_TESTED_ROSBAGS = ("0.11.9",)  # the versions whose writer internals the bulk paths were checked against
+BULK_TESTED_ROSBAGS = ("0.11.9",)  # the versions whose reader and writer internals the bulk paths were checked against
 
 Rows = NDArray[np.uint8]
 
@@ -185,26 +187,49 @@ class BagReader:
         self, connections: Sequence[Any], size: int, start_ns: int | None = None
     ) -> Iterator[list[tuple[Any, int, bytes]]]:
         """The same messages in lists of up to `size` (one Python layer less per message than `messages`)."""
+        for found in self.columns(connections, size, start_ns):
+            yield list(zip(found.connections, found.log_ns, found.datas))
+
+    def columns(self, connections: Sequence[Any], size: int, start_ns: int | None = None) -> Iterator[Columns]:
+        """The same messages as columns of up to `size` messages (no tuple per message)."""
         errors = _reader_errors()
-        iterator = self.reader.messages(connections=list(connections), start=start_ns)
+        plans = self._mcap_plans(connections, start_ns)
+        if plans is not None:
+            found_in = mcap_chunks.messages(plans, start_ns)
+        else:
+            iterator = self.reader.messages(connections=list(connections), start=start_ns)
+            found_in = (Columns(*map(list, zip(*chunk))) for chunk in iter(lambda: list(islice(iterator, size)), []))
         check_rows = self.storage == "sqlite3"  # a column holds whatever was written into the database
         read = 0
         while True:
             try:
-                chunk = list(islice(iterator, size))
+                found = next(found_in, None)
             except errors as exc:
                 raise BagError(f"cannot read bag {self.path}: {explain(exc, self.path, after=read)}") from None
-            if not chunk:
+            if found is None:
                 return
             if check_rows:
-                _check_rows(chunk, self.path, read)
-            read += len(chunk)
-            yield chunk
+                _check_rows(found, self.path, read)
+            for at in range(0, len(found.log_ns), size):
+                part = found if len(found.log_ns) <= size else found.part(at, at + size)
+                read += len(part.log_ns)
+                yield part
+
+    def reads_in_bulk(self, connections: Sequence[Any]) -> bool:
+        """Whether `columns` reads these connections a chunk at a time (mcap_chunks) rather than through rosbags."""
+        return self._mcap_plans(connections, None) is not None
+
+    def _mcap_plans(self, connections: Sequence[Any], start_ns: int | None) -> list[Any] | None:
+        """The chunks to read with mcap_chunks, or None for rosbags' own path (another storage or rosbags version,
+        or chunks that overlap in time)."""
+        if self.storage != "mcap" or version("rosbags") not in BULK_TESTED_ROSBAGS:
+            return None
+        return mcap_chunks.plan(self.reader, connections, start_ns)
 
 
-def _check_rows(chunk: list[tuple[Any, int, bytes]], path: Path, before: int) -> None:
+def _check_rows(found: Columns, path: Path, before: int) -> None:
     """Every row an integer timestamp and bytes: sqlite3 hands back any type a damaged or hand-edited row holds."""
-    for k, (_, timestamp, data) in enumerate(chunk):
+    for k, (timestamp, data) in enumerate(zip(found.log_ns, found.datas)):
         if type(timestamp) is not int:
             problem = f"a timestamp that is {type(timestamp).__name__}, not an integer"
         elif not isinstance(data, (bytes, memoryview)):

@@ -34,26 +34,25 @@ class Batch:
 def batches(
     reader: BagReader, connections: Sequence[Any], size: int = BATCH_SIZE, on_read: Callable[[int], None] | None = None
 ) -> Iterator[Batch]:
-    """The topic's messages, `size` at a time, in log-time order, read ahead in a thread (see `read_ahead`);
-    `on_read` hears of every PROGRESS_STEP messages read (the progress bar)."""
-
-    def batch(chunk: list[Any]) -> Batch:
-        _, log_ns, datas = zip(*chunk)
-        return Batch(np.fromiter(log_ns, dtype=np.int64, count=len(chunk)), list(datas))
+    """The topic's messages, `size` at a time, in log-time order; `on_read` hears of every PROGRESS_STEP messages
+    read (the progress bar). rosbags' per-message reading is read ahead in a thread (see `read_ahead`); the mcap
+    bulk path is not, as it costs less than the hand-offs of the GIL that a second thread brings."""
 
     def read() -> Iterator[Batch]:
-        pending: list[Any] = []
-        for chunk in reader.batches(connections, min(size, PROGRESS_STEP)):
-            pending.extend(chunk)
+        log_ns: list[int] = []
+        datas: list[bytes] = []
+        for found in reader.columns(connections, min(size, PROGRESS_STEP)):
+            log_ns += found.log_ns
+            datas += found.datas
             if on_read is not None:
-                on_read(len(chunk))
-            if len(pending) >= size:
-                yield batch(pending[:size])
-                pending = pending[size:]
-        if pending:
-            yield batch(pending)
+                on_read(len(found.log_ns))
+            if len(datas) >= size:
+                yield Batch(np.array(log_ns[:size], dtype=np.int64), datas[:size])
+                del log_ns[:size], datas[:size]
+        if datas:
+            yield Batch(np.array(log_ns, dtype=np.int64), datas)
 
-    return read_ahead(read())
+    return read() if reader.reads_in_bulk(connections) else read_ahead(read())
 
 
 class _Failed:

@@ -1,0 +1,125 @@
+"""BagReader's mcap bulk path (bags/mcap_chunks.py) reads what rosbags' reader reads, in its order, with its errors.
+
+Every bag here is written by rosbags' own Writer, and every expectation is rosbags' own Reader on the same file.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from bagutil import typestore
+
+from robot_dynamics.bags.bagfile import BagError, BagReader
+from robot_dynamics.bags.mcap_chunks import Columns
+
+T0 = 1_700_000_000_000_000_000
+TOPICS = ["/a", "/b", "/c"]
+SIZE = 700  # bytes of each message: a few thousand of them fill several of rosbags' 1 MiB chunks
+
+
+def write(path: Path, log_ns: list[int], storage: str = "mcap") -> Path:
+    """Messages on three topics in turn, each `SIZE` bytes that say which message it is; in this write order."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    store = typestore()
+    with Writer(path, version=9, storage_plugin=plugin) as writer:
+        connections = [writer.add_connection(t, "std_msgs/msg/String", typestore=store) for t in TOPICS]
+        for k, t in enumerate(log_ns):
+            writer.write(connections[k % 3], t, k.to_bytes(4, "little") * (SIZE // 4))
+    return path
+
+
+def rosbags_reads(path: Path, topics: list[str], start_ns: int | None = None) -> list[tuple[str, int, bytes]]:
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        connections = [c for c in reader.connections if c.topic in topics]
+        return [(c.topic, t, bytes(d)) for c, t, d in reader.messages(connections=connections, start=start_ns)]
+
+
+def ours(path: Path, topics: list[str], start_ns: int | None = None, size: int = 500) -> tuple[bool, list]:
+    with BagReader(path) as reader:
+        connections = [c for t in topics for c in reader.connections(t)]
+        read = [(c.topic, t, bytes(d)) for chunk in reader.batches(connections, size, start_ns) for c, t, d in chunk]
+        return reader.reads_in_bulk(connections), read
+
+
+@pytest.mark.parametrize("topics", [["/a"], ["/b", "/c"], TOPICS], ids=["one", "two", "all"])
+@pytest.mark.parametrize("start", [None, 1234], ids=["whole", "from_a_time"])
+def test_the_bulk_path_reads_what_rosbags_reads(tmp_path, topics, start):
+    n = 6000  # about four chunks
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(n)])
+    start_ns = None if start is None else T0 + 1000 * start + 1  # inside a chunk, between two messages
+    bulk, read = ours(bag, topics, start_ns)
+    assert bulk
+    expected = rosbags_reads(bag, topics, start_ns)
+    assert read == expected
+    assert len(expected) == sum(1 for k in range(n) if TOPICS[k % 3] in topics and (start is None or k > start))
+
+
+def test_messages_out_of_order_within_chunks_come_in_log_time_order_ties_in_write_order(tmp_path):
+    n = 6000
+    # Each block of 20 written backwards, with ties: the chunks still follow one another in time (a chunk closes
+    # only after a write, so an early one could straddle a boundary; those bags take rosbags' path, also checked).
+    times = [T0 + 1000 * (k - k % 20) + 50 * (19 - k % 20) // 2 for k in range(n)]
+    bag = write(tmp_path / "bag", times)
+    _, read = ours(bag, TOPICS)
+    assert read == rosbags_reads(bag, TOPICS)
+    assert [t for _, t, _ in read] == sorted(times)
+
+
+def test_chunks_that_overlap_in_time_are_left_to_rosbags_merge(tmp_path):
+    n = 6000
+    times = [T0 + 1000 * k for k in range(n // 2, n)] + [T0 + 1000 * k + 1 for k in range(n // 2)]
+    bag = write(tmp_path / "bag", times)
+    bulk, read = ours(bag, TOPICS)
+    assert not bulk
+    assert read == rosbags_reads(bag, TOPICS)
+    assert [t for _, t, _ in read] == sorted(times)
+
+
+def test_a_bare_mcap_file_and_an_sqlite3_bag(tmp_path):
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(3000)])
+    (data,) = bag.glob("*.mcap")
+    bulk, read = ours(data, ["/b"])
+    assert bulk and read == rosbags_reads(data, ["/b"])
+    sqlite = write(tmp_path / "sqlite", [T0 + 1000 * k for k in range(300)], "sqlite3")
+    bulk, read = ours(sqlite, ["/b"])
+    assert not bulk and read == rosbags_reads(sqlite, ["/b"])
+
+
+@pytest.mark.parametrize("length", [10**6, 5], ids=["past_its_chunk", "shorter_than_a_message_header"])
+def test_a_damaged_chunk_is_the_error_rosbags_reports(tmp_path, length):
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(6000)])
+    (data,) = bag.glob("*.mcap")
+    raw = bytearray(data.read_bytes())
+    at = raw.index(b"\x05" + (22 + SIZE).to_bytes(8, "little"), len(raw) // 2)  # a message record mid-file
+    raw[at + 1 : at + 9] = length.to_bytes(8, "little")
+    data.write_bytes(bytes(raw))
+    errors = []
+    for bulk in (True, False):
+        with BagReader(bag) as reader:
+            connections = reader.connections("/a")
+            assert reader.reads_in_bulk(connections)
+            if not bulk:
+                reader._mcap_plans = lambda _c, _s: None  # what a reader without the bulk path does
+            with pytest.raises(BagError) as caught:
+                for _ in reader.batches(connections, 500):
+                    pass
+            errors.append(re.sub(r"after \d+ messages were read", "after N messages were read", str(caught.value)))
+    assert errors[0] == errors[1]
+    assert "cannot read bag" in errors[0]
+
+
+def test_columns_sort_stably_by_log_time():
+    found = Columns(["x", "y", "z", "w"], [3, 1, 3, 1], [b"0", b"1", b"2", b"3"]).in_time_order()
+    assert (found.connections, found.log_ns, found.datas) == (
+        ["y", "w", "x", "z"],
+        [1, 1, 3, 3],
+        [b"1", b"3", b"0", b"2"],
+    )
+    ordered = Columns(["x"], [1], [b"0"])
+    assert ordered.in_time_order() is ordered
