@@ -113,9 +113,10 @@ def main() -> int:
     try:
         built = ahead.build()
     except Exception as exc:  # a machine without a C compiler: the node then imports numba and loads its cache
+        why = f"{type(exc).__name__}: {one_line(exc, last=True)}" if str(exc).strip() else type(exc).__name__
         print(
-            f"robot_dynamics.warm: the node's kernels were not compiled ahead ({type(exc).__name__}: "
-            f"{one_line(exc, last=True)}); the node will use numba's cached kernels, and start slower",
+            f"robot_dynamics.warm: the node's kernels were not compiled ahead ({why}); the node will use numba's "
+            "cached kernels, and start slower",
             file=sys.stderr,
         )
         return 1

@@ -1,4 +1,5 @@
-"""BagReader's mcap bulk path (bags/mcap_chunks.py) reads what rosbags' reader reads, in its order, with its errors.
+"""BagReader's bulk paths (bags/bulk_reading.py, mcap_chunks.py) read what rosbags' reader reads, in its order, with
+its errors.
 
 Every bag here is written by rosbags' own Writer, and every expectation is rosbags' own Reader on the same file.
 """
@@ -12,7 +13,7 @@ import pytest
 from bagutil import typestore
 
 from robot_dynamics.bags.bagfile import BagError, BagReader
-from robot_dynamics.bags.mcap_chunks import Columns
+from robot_dynamics.bags.bulk_reading import Columns
 
 T0 = 1_700_000_000_000_000_000
 TOPICS = ["/a", "/b", "/c"]
@@ -47,11 +48,12 @@ def ours(path: Path, topics: list[str], start_ns: int | None = None, size: int =
         return reader.reads_in_bulk(connections), read
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 @pytest.mark.parametrize("topics", [["/a"], ["/b", "/c"], TOPICS], ids=["one", "two", "all"])
 @pytest.mark.parametrize("start", [None, 1234], ids=["whole", "from_a_time"])
-def test_the_bulk_path_reads_what_rosbags_reads(tmp_path, topics, start):
-    n = 6000  # about four chunks
-    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(n)])
+def test_the_bulk_path_reads_what_rosbags_reads(tmp_path, storage, topics, start):
+    n = 6000  # about four mcap chunks; for sqlite3, twelve fetches of 500 rows
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(n)], storage)
     start_ns = None if start is None else T0 + 1000 * start + 1  # inside a chunk, between two messages
     bulk, read = ours(bag, topics, start_ns)
     assert bulk
@@ -60,12 +62,13 @@ def test_the_bulk_path_reads_what_rosbags_reads(tmp_path, topics, start):
     assert len(expected) == sum(1 for k in range(n) if TOPICS[k % 3] in topics and (start is None or k > start))
 
 
-def test_messages_out_of_order_within_chunks_come_in_log_time_order_ties_in_write_order(tmp_path):
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_messages_written_out_of_order_come_in_log_time_order_as_rosbags_orders_ties(tmp_path, storage):
     n = 6000
     # Each block of 20 written backwards, with ties: the chunks still follow one another in time (a chunk closes
     # only after a write, so an early one could straddle a boundary; those bags take rosbags' path, also checked).
     times = [T0 + 1000 * (k - k % 20) + 50 * (19 - k % 20) // 2 for k in range(n)]
-    bag = write(tmp_path / "bag", times)
+    bag = write(tmp_path / "bag", times, storage)
     _, read = ours(bag, TOPICS)
     assert read == rosbags_reads(bag, TOPICS)
     assert [t for _, t, _ in read] == sorted(times)
@@ -81,14 +84,12 @@ def test_chunks_that_overlap_in_time_are_left_to_rosbags_merge(tmp_path):
     assert [t for _, t, _ in read] == sorted(times)
 
 
-def test_a_bare_mcap_file_and_an_sqlite3_bag(tmp_path):
-    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(3000)])
-    (data,) = bag.glob("*.mcap")
-    bulk, read = ours(data, ["/b"])
-    assert bulk and read == rosbags_reads(data, ["/b"])
-    sqlite = write(tmp_path / "sqlite", [T0 + 1000 * k for k in range(300)], "sqlite3")
-    bulk, read = ours(sqlite, ["/b"])
-    assert not bulk and read == rosbags_reads(sqlite, ["/b"])
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_bare_data_file(tmp_path, storage):
+    bag = write(tmp_path / "bag", [T0 + 1000 * (k // 3) for k in range(3000)], storage)  # ties, in threes
+    (data,) = [p for p in bag.iterdir() if p.suffix in (".mcap", ".db3")]
+    bulk, read = ours(data, ["/b", "/a"])
+    assert bulk and read == rosbags_reads(data, ["/b", "/a"])
 
 
 @pytest.mark.parametrize("length", [10**6, 5], ids=["past_its_chunk", "shorter_than_a_message_header"])
@@ -105,13 +106,51 @@ def test_a_damaged_chunk_is_the_error_rosbags_reports(tmp_path, length):
             connections = reader.connections("/a")
             assert reader.reads_in_bulk(connections)
             if not bulk:
-                reader._mcap_plans = lambda _c, _s: None  # what a reader without the bulk path does
+                reader._bulk = lambda *_: None  # what a reader without the bulk path does
             with pytest.raises(BagError) as caught:
                 for _ in reader.batches(connections, 500):
                     pass
             errors.append(re.sub(r"after \d+ messages were read", "after N messages were read", str(caught.value)))
     assert errors[0] == errors[1]
     assert "cannot read bag" in errors[0]
+
+
+def test_a_chunk_index_that_points_past_the_data_is_the_error_rosbags_reports(tmp_path):
+    """The summary's record of the last chunk says it starts 20 bytes before the end of the file."""
+    import struct
+
+    from rosbags.rosbag2 import Reader
+
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(6000)])
+    (data,) = bag.glob("*.mcap")
+    with Reader(bag) as reader:
+        last = reader.storage.storages[0].chunks[-1]
+    raw = bytearray(data.read_bytes())
+    at = raw.rindex(
+        struct.pack("<QQQQ", last.message_start_time, last.message_end_time, last.chunk_start_offset, last.chunk_length)
+    )
+    raw[at + 16 : at + 24] = struct.pack("<Q", len(raw) - 20)
+    data.write_bytes(bytes(raw))
+    errors = []
+    for bulk in (True, False):
+        with BagReader(bag) as reader:
+            connections = reader.connections("/a")
+            if not bulk:
+                reader._bulk = lambda *_: None
+            with pytest.raises(BagError) as caught:
+                for _ in reader.batches(connections, 500):
+                    pass
+            errors.append(re.sub(r"after \d+ messages were read", "after N messages were read", str(caught.value)))
+    assert errors[0] == errors[1]
+    assert "truncated or damaged record" in errors[0]
+
+
+def test_no_connections_are_all_of_them_as_for_rosbags(tmp_path):
+    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(3000)])
+    with BagReader(bag) as reader:
+        assert not reader.reads_in_bulk([])
+        read = [(c.topic, t, bytes(d)) for chunk in reader.batches([], 500) for c, t, d in chunk]
+    assert read == rosbags_reads(bag, TOPICS)
 
 
 def test_columns_sort_stably_by_log_time():

@@ -30,10 +30,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.bags import mcap_chunks
 from robot_dynamics.bags.bag_errors import METADATA, explain, metadata_problem
+from robot_dynamics.bags.bulk_reading import Columns, read_columns
 from robot_dynamics.bags.mcap_bulk import McapRecords, count_block, encoded_batch, flush_pending_index, mcap_block
-from robot_dynamics.bags.mcap_chunks import Columns
 from robot_dynamics.errors import ModelError, one_line
 
 if TYPE_CHECKING:
@@ -193,10 +192,8 @@ class BagReader:
     def columns(self, connections: Sequence[Any], size: int, start_ns: int | None = None) -> Iterator[Columns]:
         """The same messages as columns of up to `size` messages (no tuple per message)."""
         errors = _reader_errors()
-        plans = self._mcap_plans(connections, start_ns)
-        if plans is not None:
-            found_in = mcap_chunks.messages(plans, start_ns)
-        else:
+        found_in = self._bulk(connections, start_ns, size)
+        if found_in is None:
             iterator = self.reader.messages(connections=list(connections), start=start_ns)
             found_in = (Columns(*map(list, zip(*chunk))) for chunk in iter(lambda: list(islice(iterator, size)), []))
         check_rows = self.storage == "sqlite3"  # a column holds whatever was written into the database
@@ -216,15 +213,13 @@ class BagReader:
                 yield part
 
     def reads_in_bulk(self, connections: Sequence[Any]) -> bool:
-        """Whether `columns` reads these connections a chunk at a time (mcap_chunks) rather than through rosbags."""
-        return self._mcap_plans(connections, None) is not None
+        """Whether `columns` reads these connections through a bulk path (bulk_reading.py) rather than rosbags'."""
+        return self._bulk(connections, None, 1) is not None
 
-    def _mcap_plans(self, connections: Sequence[Any], start_ns: int | None) -> list[Any] | None:
-        """The chunks to read with mcap_chunks, or None for rosbags' own path (another storage or rosbags version,
-        or chunks that overlap in time)."""
-        if self.storage != "mcap" or version("rosbags") not in BULK_TESTED_ROSBAGS:
+    def _bulk(self, connections: Sequence[Any], start_ns: int | None, size: int) -> Iterator[Columns] | None:
+        if version("rosbags") not in BULK_TESTED_ROSBAGS:
             return None
-        return mcap_chunks.plan(self.reader, connections, start_ns)
+        return read_columns(self.reader, connections, start_ns, size)
 
 
 def _check_rows(found: Columns, path: Path, before: int) -> None:

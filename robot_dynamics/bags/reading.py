@@ -35,8 +35,9 @@ def batches(
     reader: BagReader, connections: Sequence[Any], size: int = BATCH_SIZE, on_read: Callable[[int], None] | None = None
 ) -> Iterator[Batch]:
     """The topic's messages, `size` at a time, in log-time order; `on_read` hears of every PROGRESS_STEP messages
-    read (the progress bar). rosbags' per-message reading is read ahead in a thread (see `read_ahead`); the mcap
-    bulk path is not, as it costs less than the hand-offs of the GIL that a second thread brings."""
+    read (the progress bar). An sqlite3 bag, or a bag rosbags reads, is read ahead in a thread (see `read_ahead`);
+    the mcap bulk path is not: it is Python throughout, and costs less than the GIL hand-offs a second thread
+    brings."""
 
     def read() -> Iterator[Batch]:
         log_ns: list[int] = []
@@ -52,7 +53,8 @@ def batches(
         if datas:
             yield Batch(np.array(log_ns, dtype=np.int64), datas)
 
-    return read() if reader.reads_in_bulk(connections) else read_ahead(read())
+    in_bulk_python = reader.storage == "mcap" and reader.reads_in_bulk(connections)
+    return read() if in_bulk_python else read_ahead(read())
 
 
 class _Failed:

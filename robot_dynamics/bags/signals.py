@@ -73,5 +73,5 @@ def _say(message: str) -> None:
     may hold where the signal interrupted it."""
     try:
         os.write(sys.stderr.fileno(), f"{message}\n".encode())
-    except (AttributeError, OSError, ValueError):  # a stream without a file (a test's capture)
-        print(message, file=sys.stderr, flush=True)
+    except (AttributeError, OSError, ValueError):  # a stream without a file (a test's capture): its lock, if the
+        print(message, file=sys.stderr, flush=True)  # main thread holds it, is a RuntimeError here, not a hang

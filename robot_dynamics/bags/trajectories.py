@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from robot_dynamics.bags.bagfile import BagReader, BagWriter
+from robot_dynamics.errors import one_line
 from robot_dynamics.feedforward.checks import Reason, Rejection, Tally
 from robot_dynamics.feedforward.outputs import JOINT_TRAJECTORY
 from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
@@ -77,8 +78,9 @@ class TrajectoryWriter:
         try:
             msg = self._types.deserialize_cdr(data, JOINT_TRAJECTORY)
         except Exception as exc:
-            why = " ".join(str(exc).split()) or type(exc).__name__
-            return Rejection(Reason.UNDECODABLE, f"{len(data)} bytes that are not a {JOINT_TRAJECTORY} in CDR ({why})")
+            return Rejection(
+                Reason.UNDECODABLE, f"{len(data)} bytes that are not a {JOINT_TRAJECTORY} in CDR ({one_line(exc)})"
+            )
         rows = [(p.positions, p.velocities, p.accelerations, p.effort) for p in msg.points]
         result = annotate(pipeline, points(list(msg.joint_names), rows))
         if isinstance(result, Rejection):
