@@ -38,19 +38,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import signal
-import statistics
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from latency_report import COLUMNS, RunResult, machine, row, summary  # bench/latency_report.py
 from latency_roles import NODE_OVERRIDES, NS, PANDA_PARAMS, ROLES, trajectory_samples  # bench/latency_roles.py
-from machine import cpu_model  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -59,27 +57,6 @@ from robot_dynamics.ros.processes import DomainLease, ManagedProcess, node_proce
 
 
 # ---------------------------------------------------------------------------------------------- the orchestrator
-@dataclass
-class RunResult:
-    kind: str  # node | relay
-    index: int
-    sent: int  # measured inputs
-    received: int  # measured inputs with an output
-    lost: int
-    unmatched: int  # outputs that match no input (should be 0)
-    p50_ms: float
-    p99_ms: float
-    max_ms: float
-    first_output_s: float  # from the process's start to the first output of any input
-    ready_s: float  # from the process's start to the node's "ready" log line (subscribed, about to spin); relay: nan
-    publish_rate_hz: float
-    stop_s: float  # SIGINT to exit
-    others_cpu: float  # CPUs' worth of time that processes outside this run used meanwhile (the machine is shared)
-    cpu_us_per_input: float  # CPU time of the node (or relay) process, all its threads, per measured input
-    term_messages_per_input: float  # messages the listener took on the term topics, per input (node: 7; relay: 0)
-    exit_code: int | None
-
-
 def role_command(role: str, args: argparse.Namespace, output: Path, kind: str = "") -> list[str]:
     cmd = [
         sys.executable,
@@ -255,14 +232,6 @@ def cpu_seconds(pids: list[int]) -> tuple[float, float, float]:
     return busy, own, time.monotonic()
 
 
-def machine() -> str:
-    cpu = cpu_model()
-    return (
-        f"{cpu or platform.processor()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}"
-    )
-
-
 def orchestrate(args: argparse.Namespace) -> int:
     work = Path(tempfile.mkdtemp(prefix="node_latency_"))
     results: list[RunResult] = []
@@ -281,55 +250,13 @@ def orchestrate(args: argparse.Namespace) -> int:
             f"DDS participant announcements every "
             f"{'0.2 s (--fast-discovery)' if args.fast_discovery else '3 s (Fast DDS default)'}"
         )
-        print(
-            f"{'run':<8} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'lost':>6} {'unmatched':>9} {'ready s':>7} "
-            f"{'first out s':>11} "
-            f"{'pub Hz':>7} {'stop s':>6} {'exit':>4} {'others CPU':>10} {'CPU µs/input':>12} {'terms/input':>11}"
-        )
+        print(COLUMNS)
         for i in range(args.runs):
             for kind in ("node", "relay"):
                 r = one_run(kind, i, args, env, work)
                 results.append(r)
-                print(
-                    f"{kind + str(i):<8} {r.p50_ms:8.3f} {r.p99_ms:8.3f} {r.max_ms:8.2f} {r.lost:6d} {r.unmatched:9d} "
-                    f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} "
-                    f"{r.exit_code!s:>4} {r.others_cpu:10.2f} "
-                    f"{r.cpu_us_per_input:12.0f} {r.term_messages_per_input:11.2f}",
-                    flush=True,
-                )
-    node = [r for r in results if r.kind == "node"]
-    relay = [r for r in results if r.kind == "relay"]
-    p50_ratios = [n.p50_ms / r.p50_ms for n, r in zip(node, relay)]
-    p99_ratios = [n.p99_ms / r.p99_ms for n, r in zip(node, relay)]
-    med = statistics.median
-    print(
-        f"median node/relay ratio (pairs of alternating runs): p50 {med(p50_ratios):.2f}  p99 {med(p99_ratios):.2f}"
-        f"   [per pair p50 {', '.join(f'{x:.2f}' for x in p50_ratios)}; "
-        f"p99 {', '.join(f'{x:.2f}' for x in p99_ratios)}]"
-    )
-    print(
-        f"medians: node p50 {med(r.p50_ms for r in node):.3f} ms, p99 {med(r.p99_ms for r in node):.3f} ms; "
-        f"relay p50 {med(r.p50_ms for r in relay):.3f} ms, p99 {med(r.p99_ms for r in relay):.3f} ms"
-    )
-    print(
-        f"lost: node {sum(r.lost for r in node)} of {sum(r.sent for r in node)}, relay {sum(r.lost for r in relay)} of "
-        f"{sum(r.sent for r in relay)}; CPU per input: node {med(r.cpu_us_per_input for r in node):.0f} µs, relay "
-        f"{med(r.cpu_us_per_input for r in relay):.0f} µs (medians)"
-    )
-    print(
-        f"start: node to ready (its own start-up) {', '.join(f'{r.ready_s:.2f}' for r in node)} s; to first output "
-        f"{', '.join(f'{r.first_output_s:.2f}' for r in node)} s; relay to first output "
-        f"{', '.join(f'{r.first_output_s:.2f}' for r in relay)} s (beyond start-up: DDS discovery, the same for both)"
-    )
-    verdict = {
-        "p50 ratio <= 1.2": med(p50_ratios) <= 1.2,
-        "p99 ratio <= 1.2": med(p99_ratios) <= 1.2,
-        "node lost <= relay lost": sum(r.lost for r in node) <= sum(r.lost for r in relay),
-        "0 lost (reliable)": args.reliability != "reliable" or sum(r.lost for r in node) == 0,
-        "start to first output <= 2 s": all(r.first_output_s <= 2.0 for r in node),
-        "SIGINT stop, exit 0": all(r.exit_code == 0 and r.stop_s <= 2.0 for r in node),
-    }
-    print("targets: " + "; ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in verdict.items()))
+                print(row(r), flush=True)
+    summary(results, args.reliability)
     if args.json:
         Path(args.json).write_text(
             json.dumps({"machine": machine(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2)

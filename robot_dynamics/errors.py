@@ -23,17 +23,3 @@ class StateError(ModelError):
 class ModelWarning(UserWarning):
     """A model loads, but something in it is suspect (e.g. an inertia that is not physically valid); the message
     says what and where. `RobotModel.warnings` keeps the texts; the loaders issue each once."""
-
-
-def one_line(problem: BaseException | str, *, limit: int | None = None, last: bool = False) -> str:
-    """A problem's text as one line of an error message: its whitespace collapsed, an exception without text named
-    by its type, cut to `limit` characters; with `last`, only its last line with text (a compiler's output ends
-    with its error)."""
-    text = str(problem)
-    if last:
-        lines = [line for line in text.splitlines() if line.strip()]
-        text = lines[-1] if lines else text
-    words = " ".join(text.split())
-    if not words and isinstance(problem, BaseException):
-        words = type(problem).__name__
-    return words if limit is None or len(words) <= limit else words[: limit - 1] + "…"

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from robot_dynamics.dynamics.kernels import ahead
-from robot_dynamics.errors import one_line
+from robot_dynamics.text import one_line
 
 MIMIC_URDF = """<robot name="warm">
   <link name="base"/>

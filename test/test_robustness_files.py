@@ -162,8 +162,8 @@ def test_the_process_command_refuses_a_sample_of_the_files(executables, folder, 
 
 
 def test_a_problem_is_quoted_as_one_line_named_and_cut():
-    """errors.one_line: what every refusal above quotes from a parser or a library."""
-    from robot_dynamics.errors import one_line
+    """text.one_line: what every refusal above quotes from a parser or a library."""
+    from robot_dynamics.text import one_line
 
     assert one_line(ValueError("bad\n   value\tat 3")) == "bad value at 3"
     assert one_line(KeyError()) == "KeyError"  # an exception without text is named by its type

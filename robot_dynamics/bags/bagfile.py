@@ -33,7 +33,8 @@ from numpy.typing import NDArray
 from robot_dynamics.bags.bag_errors import METADATA, explain, metadata_problem
 from robot_dynamics.bags.bulk_reading import Columns, read_columns
 from robot_dynamics.bags.mcap_bulk import McapRecords, count_block, encoded_batch, flush_pending_index, mcap_block
-from robot_dynamics.errors import ModelError, one_line
+from robot_dynamics.errors import ModelError
+from robot_dynamics.text import one_line
 
 if TYPE_CHECKING:
     from robot_dynamics.cdr.encode import Encoded

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from robot_dynamics.bags.bagfile import BagReader, BagWriter
-from robot_dynamics.errors import one_line
 from robot_dynamics.feedforward.checks import Reason, Rejection, Tally
 from robot_dynamics.feedforward.outputs import JOINT_TRAJECTORY
 from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
 from robot_dynamics.feedforward.trajectory import annotate, points
+from robot_dynamics.text import one_line
 
 READ_BATCH = 256
 

@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from robot_dynamics.dynamics import kernels
-from robot_dynamics.errors import ModelError, one_line
+from robot_dynamics.errors import ModelError
 from robot_dynamics.feedforward.checks import Reason, Rejection
 from robot_dynamics.feedforward.evaluation import Evaluation
 from robot_dynamics.feedforward.outputs import (
@@ -60,6 +60,7 @@ from robot_dynamics.ros.parameters import DEFAULT_DEPTH, RUNTIME, unknown
 from robot_dynamics.ros.running import EXIT_CONFIG_ERROR, StopRequest, make_executor, shut_down, spin_until_stopped
 from robot_dynamics.ros.timeout import CommandTimeout
 from robot_dynamics.ros.trajectory import TrajectoryAnnotator
+from robot_dynamics.text import one_line
 from robot_dynamics.warm import warm_node_path
 
 NODE_NAME = "inverse_dynamics"

@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_dynamics.errors import ModelError, one_line
+from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
 from robot_dynamics.sim import mjcf
+from robot_dynamics.text import one_line
 
 Vector = NDArray[np.float64]
 INTEGRATORS = {

@@ -11,7 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from robot_dynamics.errors import ModelError, one_line
+from robot_dynamics.errors import ModelError
+from robot_dynamics.text import one_line
 
 MAX_PROBLEM = 160  # characters of PyYAML's own wording quoted in an error
 
