@@ -154,6 +154,37 @@ def test_the_nodes_shortcut_gives_the_jits_bytes(chosen, name):
     assert 0 < left < 100  # both outcomes were exercised
 
 
+def test_the_differentiator_equals_the_jits_bit_for_bit(chosen, monkeypatch):
+    """acceleration_source differentiate: batches and single inputs, stamps that go back among them, the filter's
+    state carried over; through the compiled copy and through the JIT's, from the same start."""
+    from robot_dynamics.feedforward import acceleration
+    from robot_dynamics.feedforward.acceleration import Differentiator
+
+    rng = np.random.default_rng(3)
+    stamps = np.cumsum(rng.integers(500_000, 1_500_000, 400)).astype(np.int64)
+    stamps[[50, 51, 200]] -= 5_000_000  # a jump back (then on from there), and another
+    qd = rng.standard_normal((400, 7))
+
+    def run() -> tuple[list[np.ndarray], list[object]]:
+        d = Differentiator(12.0, 7)
+        batches = [d.update(stamps[a:b], qd[a:b]) for a, b in ((0, 1), (1, 90), (90, 300))]
+        ones = [d.update_one(int(stamps[k]), qd[k]) for k in range(300, 400)]
+        arrays = [q for q, _ in batches] + [o for o in ones if isinstance(o, np.ndarray)]
+        return arrays, [sorted(r) for _, r in batches] + [type(o).__name__ for o in ones]
+
+    assert acceleration._filter() is chosen.differentiate
+    ahead_arrays, ahead_rejected = run()
+    monkeypatch.setattr(ahead, "_chosen", [])
+    assert acceleration._filter() is not chosen.differentiate
+    jit_arrays, jit_rejected = run()
+    assert ahead_rejected == jit_rejected and ahead_rejected[1:3] == [[49], [110]]
+    assert len(ahead_arrays) == len(jit_arrays)
+    for a, b in zip(ahead_arrays, jit_arrays):
+        assert a.tobytes() == b.tobytes()
+    with pytest.raises(ValueError, match="shape"):  # the compiled copy checks no shapes: the caller does
+        Differentiator(12.0, 7).update(stamps[:3], qd[:3, :6])
+
+
 def test_only_an_up_to_date_module_is_loaded(compiled, tmp_path):
     for path in (ahead.module_path(), ahead.module_path().with_name(ahead.STAMP)):
         shutil.copy(path, tmp_path)
@@ -171,9 +202,10 @@ def test_the_thread_pool_size_is_found_as_numba_finds_it():
     assert fast._MAX_CHUNKS == 4 * numba.config.NUMBA_NUM_THREADS
 
 
-def test_a_process_that_chose_them_serves_the_panda_without_importing_numba(compiled):
-    """The node's path in a fresh process: its model, its pipeline, the warm-up and one input through the full path
-    and the shortcut, with numba never imported."""
+@pytest.mark.parametrize("source", ["message", "differentiate"])
+def test_a_process_that_chose_them_serves_the_panda_without_importing_numba(compiled, source):
+    """The node's path in a fresh process: its model, its pipeline, the warm-up and inputs through the full path
+    and the shortcut, with numba never imported; q̈ from the messages or differentiated."""
     code = f"""
 import sys
 from robot_dynamics.dynamics.kernels import ahead
@@ -182,15 +214,19 @@ import numpy as np
 from robot_dynamics import load_model
 from robot_dynamics.cdr.encode import jointstates
 from robot_dynamics.feedforward.pipeline import FeedforwardPipeline
+from robot_dynamics.feedforward.acceleration import AccelerationSource
 from robot_dynamics.feedforward.settings import PipelineSettings
 from robot_dynamics.warm import warm_node_path
 model = load_model({PANDA!r}, tip_link="panda_hand")
-warm_node_path(model, PipelineSettings())
-pipeline = FeedforwardPipeline(model)
+settings = PipelineSettings(acceleration_source=AccelerationSource({source!r}))
+warm_node_path(model, settings)
+pipeline = FeedforwardPipeline(model, settings=settings)
 z = np.full((1, model.dof), 0.3)
-raw = jointstates(np.ones(1, np.int64), model.joint_names, position=z, velocity=z, effort=z).rows()[0].tobytes()
-pipeline.evaluate_serialized(raw)
-assert pipeline.shortcut(raw, terms=True) is not None
+for k in range(1, 4):
+    raw = jointstates(np.full(1, k * 10**6), model.joint_names, position=z, velocity=k * z, effort=z).rows()[0]
+    pipeline.evaluate_serialized(raw.tobytes())
+if settings.acceleration_source == AccelerationSource.MESSAGE:
+    assert pipeline.shortcut(raw.tobytes(), terms=True) is not None
 print(sorted(m for m in sys.modules if m.split(".")[0] in ("numba", "llvmlite")))
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
@@ -198,8 +234,11 @@ print(sorted(m for m in sys.modules if m.split(".")[0] in ("numba", "llvmlite"))
     assert result.stdout.strip() == "[]"
 
 
-def test_the_node_started_by_its_executable_loads_neither_numba_nor_llvm(compiled, ros_env):
+@pytest.mark.parametrize("source", ["message", "differentiate"])
+def test_the_node_started_by_its_executable_loads_neither_numba_nor_llvm(compiled, ros_env, source):
+    """Its warm-up before the ready line runs the differentiator too, when q̈ is differentiated."""
     args = ["--params-file", str(CONFIG / "two_link_arm_node.yaml"), "-p", "publish_mass_matrix:=true"]
+    args += ["-p", f"acceleration_source:={source}"]
     process = ros_env.node("ahead", args).start()
     try:
         start = time.monotonic()

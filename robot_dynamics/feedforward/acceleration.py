@@ -11,7 +11,7 @@ later one being rejected.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,12 +23,17 @@ Array = NDArray[np.float64]
 __all__ = ["AccelerationSource", "Differentiator", "backwards_rejection"]
 
 
-def _differentiate(*arguments: Any) -> tuple[Array, NDArray[np.bool_]]:
-    """rowwise.differentiate, imported at the first input to differentiate: every pipeline has a Differentiator,
-    and importing the filter imports numba, which the node otherwise need not."""
+def _filter() -> Callable[..., tuple[Array, NDArray[np.bool_]]]:
+    """rowwise.differentiate: the node's compiled-ahead copy if this process chose it, else the JIT's, imported at
+    the first input to differentiate (every pipeline has a Differentiator, and importing numba costs a second)."""
+    from robot_dynamics.dynamics.kernels import ahead
+
+    compiled = ahead.chosen()
+    if compiled is not None:
+        return compiled.differentiate
     from robot_dynamics.rowwise import differentiate
 
-    return differentiate(*arguments)
+    return differentiate
 
 
 class Differentiator:
@@ -44,20 +49,22 @@ class Differentiator:
         self._qdd = np.zeros(dof)
         self._started = np.zeros(1, dtype=np.bool_)
         self._one_stamp = np.zeros(1, dtype=np.int64)
+        self._run: Callable[..., tuple[Array, NDArray[np.bool_]]] | None = None
+
+    def _differentiate(self, stamps: NDArray[np.int64], qd: Array) -> tuple[Array, NDArray[np.bool_]]:
+        """The filter over the rows; stamps and q̇ as the compiled copy needs them (it checks no types)."""
+        if self._run is None:
+            self._run = _filter()
+        qd = np.ascontiguousarray(qd, dtype=np.float64)
+        if qd.ndim != 2 or len(stamps) != len(qd) or qd.shape[1] != len(self._qd):
+            raise ValueError(f"q̇ of shape {qd.shape} for {len(stamps)} stamps and {len(self._qd)} joints")
+        return self._run(stamps, qd, self.time_constant, self._stamp, self._qd, self._qdd, self._started)
 
     def update(self, stamps_ns: NDArray[np.int64], qd: Array) -> tuple[Array, dict[int, Rejection]]:
         """q̈ for each row (N, n), and the rows rejected (row → Rejection) for a stamp that is not after the last."""
         previous = int(self._stamp[0])
         stamps = np.ascontiguousarray(stamps_ns, dtype=np.int64)
-        qdd, backwards = _differentiate(
-            stamps,
-            np.ascontiguousarray(qd, dtype=np.float64),
-            self.time_constant,
-            self._stamp,
-            self._qd,
-            self._qdd,
-            self._started,
-        )
+        qdd, backwards = self._differentiate(stamps, qd)
         rejected = {}
         for row in np.flatnonzero(backwards).tolist():
             before = int(stamps[row - 1]) if row > 0 else previous
@@ -68,9 +75,7 @@ class Differentiator:
         """`update` for one input: its q̈ (n,), or the Rejection."""
         self._one_stamp[0] = stamp_ns
         previous = int(self._stamp[0])
-        qdd, backwards = _differentiate(
-            self._one_stamp, qd.reshape(1, -1), self.time_constant, self._stamp, self._qd, self._qdd, self._started
-        )
+        qdd, backwards = self._differentiate(self._one_stamp, qd.reshape(1, -1))
         return backwards_rejection(stamp_ns - previous) if backwards[0] else qdd[0]
 
 

@@ -6,10 +6,11 @@ state at a time. The install step (robot_dynamics.warm) compiles the entry point
 argument types and the same CPU: the same arithmetic in the same order (a test checks the outputs bit for bit).
 
 The module is used only when a process asks for it (`choose`, which the node's executable calls before it builds a
-model) and its stamp matches: the kernels' sources, numba's version and this machine's CPU, since it is compiled for
-the host CPU as the JIT is. Anything else — no module, a stale one, a kernel it does not hold (the thread pool, the
-Jacobian, mimic joints) — takes the JIT, which imports numba at that first use. The compiled functions do not
-check their argument types as the JIT's dispatcher does: their callers pass only arrays they made or checked.
+model) and its stamp matches: the kernels' sources (rowwise.py's too), numba's version and this machine's CPU, since
+it is compiled for the host CPU as the JIT is. Anything else — no module, a stale one, a kernel it does not hold
+(the thread pool, the Jacobian, mimic joints) — takes the JIT, which imports numba at that first use. The compiled
+functions do not check their argument types as the JIT's dispatcher does: their callers pass only arrays they made
+or checked.
 """
 
 from __future__ import annotations
@@ -35,22 +36,27 @@ _MESSAGE = (
     "i8(u1[::1], i8[:, ::1], u1[::1], i8[::1], i8[::1], i8[::1], f8[:, ::1], f8[::1], f8[:, ::1], f8[:, ::1], u1[::1],"
     " u1[::1])"
 )
-# (exported name, kernels module, function, signature): each signature is one its callers use with the JIT.
+_DIFFERENTIATE = f"Tuple(({_F2}, b1[::1]))(i8[::1], {_F2}, f8, i8[::1], f8[::1], f8[::1], b1[::1])"
+_KERNELS = __package__
+# (exported name, module, function, signature): each signature is one its callers use with the JIT.
 EXPORTS = (
-    ("unpack", "algebra", "unpack", f"Tuple(({_F2}, f8[::1], {_F2}))(f8[::1])"),
-    ("block_rows", "terms", "block_rows", "i8(f8[::1], i8)"),
-    ("inverse_dynamics", "terms", "inverse_dynamics", _TERMS),
-    ("inverse_dynamics_batch", "terms", "inverse_dynamics", _TERMS_BATCH),
-    ("command_from_message", "message", "command_from_message", _MESSAGE),
-    ("mass_matrix", "configuration", "mass_matrix", f"void(f8[::1], f8[::1], {_F2})"),
+    ("unpack", f"{_KERNELS}.algebra", "unpack", f"Tuple(({_F2}, f8[::1], {_F2}))(f8[::1])"),
+    ("block_rows", f"{_KERNELS}.terms", "block_rows", "i8(f8[::1], i8)"),
+    ("inverse_dynamics", f"{_KERNELS}.terms", "inverse_dynamics", _TERMS),
+    ("inverse_dynamics_batch", f"{_KERNELS}.terms", "inverse_dynamics", _TERMS_BATCH),
+    ("command_from_message", f"{_KERNELS}.message", "command_from_message", _MESSAGE),
+    ("mass_matrix", f"{_KERNELS}.configuration", "mass_matrix", f"void(f8[::1], f8[::1], {_F2})"),
+    ("differentiate", "robot_dynamics.rowwise", "differentiate", _DIFFERENTIATE),  # acceleration_source differentiate
 )
+ROWWISE = PACKAGE.parent.parent / "rowwise.py"  # the one exported module outside the kernels' package
 
 _chosen: list[ModuleType] = []  # the process's choice (`choose`): the module, or nothing for the JIT
 
 
 def stamp() -> str:
-    """What the module must have been compiled from and for: the kernels' sources, numba's version, the CPU."""
-    digest = hashlib.sha256(sources_digest([*kernel_sources(), *FROZEN_FROM]).encode())
+    """What the module must have been compiled from and for: the kernels' sources (and rowwise.py's), numba's
+    version, the CPU."""
+    digest = hashlib.sha256(sources_digest([*kernel_sources(), *FROZEN_FROM, ROWWISE]).encode())
     digest.update(f"{sys.version}\0{_cpu()}\0".encode() + _numba_version())
     return digest.hexdigest()
 
@@ -95,7 +101,7 @@ def build(directory: Path = PACKAGE) -> Path:
     cc.target_cpu = "host"  # what the JIT compiles for: the same instructions, and its speed
     cc.verbose = False
     for exported, module, function, signature in EXPORTS:
-        kernel = getattr(importlib.import_module(f"{__package__}.{module}"), function)
+        kernel = getattr(importlib.import_module(module), function)
         cc.export(exported, signature)(kernel.py_func)
     (directory / STAMP).unlink(missing_ok=True)
     cc.compile()
