@@ -7,7 +7,9 @@ Every bag here is written by rosbags' own Writer, and every expectation is rosba
 from __future__ import annotations
 
 import re
+import struct
 from pathlib import Path
+from typing import Any
 
 import pytest
 from bagutil import typestore
@@ -92,14 +94,9 @@ def test_a_bare_data_file(tmp_path, storage):
     assert bulk and read == rosbags_reads(data, ["/b", "/a"])
 
 
-@pytest.mark.parametrize("length", [10**6, 5], ids=["past_its_chunk", "shorter_than_a_message_header"])
-def test_a_damaged_chunk_is_the_error_rosbags_reports(tmp_path, length):
-    bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(6000)])
-    (data,) = bag.glob("*.mcap")
-    raw = bytearray(data.read_bytes())
-    at = raw.index(b"\x05" + (22 + SIZE).to_bytes(8, "little"), len(raw) // 2)  # a message record mid-file
-    raw[at + 1 : at + 9] = length.to_bytes(8, "little")
-    data.write_bytes(bytes(raw))
+def errors_both_ways(bag: Path) -> list[str]:
+    """The BagError of reading /a through the bulk path, then through rosbags' (the count of messages read before
+    it left out: the two paths stop at different points of the same chunk)."""
     errors = []
     for bulk in (True, False):
         with BagReader(bag) as reader:
@@ -111,38 +108,48 @@ def test_a_damaged_chunk_is_the_error_rosbags_reports(tmp_path, length):
                 for _ in reader.batches(connections, 500):
                     pass
             errors.append(re.sub(r"after \d+ messages were read", "after N messages were read", str(caught.value)))
-    assert errors[0] == errors[1]
-    assert "cannot read bag" in errors[0]
+    return errors
 
 
-def test_a_chunk_index_that_points_past_the_data_is_the_error_rosbags_reports(tmp_path):
+def _message_length(length: int):
+    def change(raw: bytearray, _last_chunk: object) -> None:  # a message record in the middle of the file
+        at = raw.index(b"\x05" + (22 + SIZE).to_bytes(8, "little"), len(raw) // 2)
+        raw[at + 1 : at + 9] = length.to_bytes(8, "little")
+
+    return change
+
+
+def _last_chunk_near_the_end(raw: bytearray, last: Any) -> None:
     """The summary's record of the last chunk says it starts 20 bytes before the end of the file."""
-    import struct
+    key = struct.pack(
+        "<QQQQ", last.message_start_time, last.message_end_time, last.chunk_start_offset, last.chunk_length
+    )
+    at = raw.rindex(key)
+    raw[at + 16 : at + 24] = struct.pack("<Q", len(raw) - 20)
 
+
+DAMAGES = {
+    "a_record_past_its_chunk": (_message_length(10**6), "cannot read bag"),
+    "a_record_shorter_than_a_message_header": (_message_length(5), "cannot read bag"),
+    "a_chunk_index_past_the_data": (_last_chunk_near_the_end, "truncated or damaged record"),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_file_is_the_error_rosbags_reports(tmp_path, damage):
     from rosbags.rosbag2 import Reader
 
+    change, words = DAMAGES[damage]
     bag = write(tmp_path / "bag", [T0 + 1000 * k for k in range(6000)])
     (data,) = bag.glob("*.mcap")
     with Reader(bag) as reader:
         last = reader.storage.storages[0].chunks[-1]
     raw = bytearray(data.read_bytes())
-    at = raw.rindex(
-        struct.pack("<QQQQ", last.message_start_time, last.message_end_time, last.chunk_start_offset, last.chunk_length)
-    )
-    raw[at + 16 : at + 24] = struct.pack("<Q", len(raw) - 20)
+    change(raw, last)
     data.write_bytes(bytes(raw))
-    errors = []
-    for bulk in (True, False):
-        with BagReader(bag) as reader:
-            connections = reader.connections("/a")
-            if not bulk:
-                reader._bulk = lambda *_: None
-            with pytest.raises(BagError) as caught:
-                for _ in reader.batches(connections, 500):
-                    pass
-            errors.append(re.sub(r"after \d+ messages were read", "after N messages were read", str(caught.value)))
-    assert errors[0] == errors[1]
-    assert "truncated or damaged record" in errors[0]
+    bulk, rosbags = errors_both_ways(bag)
+    assert bulk == rosbags
+    assert words in bulk
 
 
 def test_no_connections_are_all_of_them_as_for_rosbags(tmp_path):
