@@ -1,9 +1,13 @@
 """Compile every numba kernel once and leave the machine code in numba's disk cache: part of the install.
 
-    python -m robot_dynamics.warm
+    python -m robot_dynamics.warm               # what an install runs
+    python -m robot_dynamics.warm --if-stale    # only if a source changed since (./dev, at every run)
 
 `./dev` runs it after installing into the venv, and setup.py after a `colcon build` (or pip) install, so that the
-node's first start loads cached kernels instead of compiling them. Each kernel is compiled for the argument types
+node's first start loads cached kernels instead of compiling them. With `--if-stale` it does nothing while the
+compiled module is up to date, nor after a build that already failed for the same sources (a machine without a
+C compiler), so that an edited kernel is compiled again at the next `./dev` run instead of leaving the node on
+the JIT. Each kernel is compiled for the argument types
 the package calls it with: one state and a batch (serial and parallel), with and without an output given. Then the
 node's kernels are compiled ahead of time into an extension module (dynamics/kernels/ahead.py): with it, the node's
 process does not import numba at all.
@@ -13,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -97,11 +102,30 @@ def warm_up() -> list[str]:
     ]
 
 
-def main() -> int:
+FAILED = "_ahead.failed"  # beside the module: the stamp of the sources a build failed for here
+
+
+def stale(directory: Path = ahead.PACKAGE) -> bool:
+    """Whether the node's compiled module is out of date (or missing) and no build failed for these sources."""
+    if ahead.load(directory) is not None:
+        return False
+    try:
+        return (directory / FAILED).read_text() != ahead.stamp()
+    except OSError:
+        return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    if "--if-stale" in (sys.argv[1:] if argv is None else argv):
+        if not stale():
+            return 0
+        print("robot_dynamics.warm: the node's compiled kernels are older than their sources: compiling again")
+    (ahead.PACKAGE / FAILED).unlink(missing_ok=True)
     t0 = time.perf_counter()
     try:
         done = warm_up()
     except Exception as exc:
+        _failed()
         print(
             f"robot_dynamics.warm: the kernels were not compiled ahead ({type(exc).__name__}: {exc}); the first "
             "start of the node will compile them",
@@ -113,6 +137,7 @@ def main() -> int:
     try:
         built = ahead.build()
     except Exception as exc:  # a machine without a C compiler: the node then imports numba and loads its cache
+        _failed()
         why = f"{type(exc).__name__}: {one_line(exc, last=True)}" if str(exc).strip() else type(exc).__name__
         print(
             f"robot_dynamics.warm: the node's kernels were not compiled ahead ({why}); the node will use numba's "
@@ -122,6 +147,13 @@ def main() -> int:
         return 1
     print(f"robot_dynamics.warm: compiled the node's kernels ahead into {built} in {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _failed() -> None:
+    try:
+        (ahead.PACKAGE / FAILED).write_text(ahead.stamp())
+    except OSError:  # a read-only install: --if-stale will try again
+        pass
 
 
 if __name__ == "__main__":

@@ -197,6 +197,23 @@ def test_only_an_up_to_date_module_is_loaded(compiled, tmp_path):
     assert ahead.load(tmp_path / "nowhere") is None
 
 
+def test_warm_if_stale_builds_only_for_sources_it_has_not_built_or_failed_for(compiled, tmp_path):
+    """`./dev` runs `python -m robot_dynamics.warm --if-stale` at every run: a no-op while the module is current."""
+    from robot_dynamics import warm
+
+    assert warm.stale(tmp_path)  # no module: build
+    (tmp_path / warm.FAILED).write_text(ahead.stamp())
+    assert not warm.stale(tmp_path)  # a build failed for these sources here: not again at every run
+    (tmp_path / warm.FAILED).write_text("other sources")
+    assert warm.stale(tmp_path)
+    for name in (ahead.module_path(ahead.PACKAGE).name, ahead.STAMP):
+        shutil.copy(ahead.PACKAGE / name, tmp_path / name)
+    assert not warm.stale(tmp_path)  # current
+    built = ahead.module_path(ahead.PACKAGE).stat().st_mtime_ns
+    assert warm.main(["--if-stale"]) == 0
+    assert ahead.module_path(ahead.PACKAGE).stat().st_mtime_ns == built  # nothing was built
+
+
 def test_the_thread_pool_size_is_found_as_numba_finds_it():
     assert fast._pool_size() == numba.config.NUMBA_NUM_THREADS
     assert fast._MAX_CHUNKS == 4 * numba.config.NUMBA_NUM_THREADS
