@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         if not stale():
             return 0
         print("robot_dynamics.warm: the node's compiled kernels are older than their sources: compiling again")
-    (ahead.PACKAGE / FAILED).unlink(missing_ok=True)
+    _forget_failure()
     t0 = time.perf_counter()
     try:
         done = warm_up()
@@ -153,6 +153,13 @@ def _failed() -> None:
     try:
         (ahead.PACKAGE / FAILED).write_text(ahead.stamp())
     except OSError:  # a read-only install: --if-stale will try again
+        pass
+
+
+def _forget_failure() -> None:
+    try:
+        (ahead.PACKAGE / FAILED).unlink(missing_ok=True)
+    except OSError:  # a read-only install, where the build itself will fail and say so
         pass
 
 
