@@ -28,7 +28,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from machine import PANDA_URDF, cpu_model, robots_dir  # noqa: E402
+from machine import PANDA_URDF, describe, robots_dir  # noqa: E402
 
 from robot_dynamics.ros.processes import ENVIRONMENT_KEYS, DomainLease, ros_environment  # noqa: E402
 from robot_dynamics.sim import report, session  # noqa: E402
@@ -98,7 +98,7 @@ def main() -> int:
         print("bench/closed_loop.py: error: example-robot-data is not installed (the Panda's URDF)", file=sys.stderr)
         return 2
     print(
-        f"closed loop in simulation: {cpu_model()}, {os.cpu_count()} CPUs, Python {sys.version.split()[0]}, "
+        f"closed loop in simulation: {describe()}, "
         f"MuJoCo {__import__('mujoco').__version__}; {args.duration:g} s per case at 1 kHz"
     )
     log_dir = Path(tempfile.mkdtemp(prefix="bench_closed_loop_"))

@@ -30,7 +30,6 @@ functions for the same job, on the same chains, as a time ratio to the hand-writ
 from __future__ import annotations
 
 import argparse
-import platform
 import signal
 import sys
 import time
@@ -39,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from machine import PANDA_URDF, cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
+from machine import PANDA_URDF, describe, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -313,8 +312,7 @@ def main() -> int:
     parser.add_argument("--large", action="store_true", help="add the Panda URDF row (takes minutes)")
     parser.add_argument("--budget", type=float, default=30.0, help="seconds for TR10i and for trigsimp per chain")
     args = parser.parse_args()
-    system = f"{platform.system()} {platform.release()}"
-    print(f"machine: {cpu_model()}, {system}, Python {platform.python_version()}, sympy {sympy.__version__}")
+    print(f"machine: {describe()}, sympy {sympy.__version__}")
     print(f"{'model':<48} {'derive':>9} {'python':>9} {'c':>9} {'terms':>7} {'agreement':>10}")
     for label, work, model in cases(args.large):
         repeat = 1 if "Panda" in label else args.repeat

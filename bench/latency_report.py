@@ -3,12 +3,8 @@ the targets (the orchestrator that makes the runs is node_latency.py)."""
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 from dataclasses import dataclass
-
-from machine import cpu_model  # bench/machine.py: python puts the script's folder on sys.path
 
 
 @dataclass
@@ -45,14 +41,6 @@ def row(r: RunResult) -> str:
         f"{r.ready_s:7.2f} {r.first_output_s:11.2f} {r.publish_rate_hz:7.0f} {r.stop_s:6.2f} "
         f"{r.exit_code!s:>4} {r.others_cpu:10.2f} "
         f"{r.cpu_us_per_input:12.0f} {r.term_messages_per_input:11.2f}"
-    )
-
-
-def machine() -> str:
-    cpu = cpu_model()
-    return (
-        f"{cpu or platform.processor()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}"
     )
 
 

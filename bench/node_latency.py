@@ -47,8 +47,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from latency_report import COLUMNS, RunResult, machine, row, summary  # bench/latency_report.py
+from latency_report import COLUMNS, RunResult, row, summary  # bench/latency_report.py
 from latency_roles import NODE_OVERRIDES, NS, PANDA_PARAMS, ROLES, trajectory_samples  # bench/latency_roles.py
+from machine import describe  # bench/machine.py
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -238,7 +239,7 @@ def orchestrate(args: argparse.Namespace) -> int:
     with DomainLease() as lease:
         assert lease.domain_id is not None
         env = ros_environment(lease.domain_id, work / "ros_log", fast_discovery=args.fast_discovery)
-        print(f"machine: {machine()}")
+        print(f"machine: {describe()}")
         print(
             f"inputs: 7-DoF JointState at {args.rate:g} Hz, {args.duration:g} s measured after "
             f"{args.warmup:g} s of warm-up; "
@@ -259,7 +260,7 @@ def orchestrate(args: argparse.Namespace) -> int:
     summary(results, args.reliability)
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"machine": machine(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2)
+            json.dumps({"machine": describe(), "args": vars(args), "runs": [asdict(r) for r in results]}, indent=2)
         )
     print(f"logs: {work}")
     return 0

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -28,7 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from machine import PANDA_URDF, cpu_model, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
+from machine import PANDA_URDF, describe, robots_dir  # bench/machine.py: python puts the script's folder on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -187,8 +186,7 @@ def main() -> int:
         f"clamping on; output: effort_commands, torques, inertia, coriolis, gravity"
     )
     print(
-        f"machine: {cpu_model()}, {os.cpu_count()} cores; Python {platform.python_version()}, "
-        f"numpy {np.__version__}, numba {numba.__version__} ({numba.get_num_threads()} threads)"
+        f"machine: {describe()}; numpy {np.__version__}, numba {numba.__version__} ({numba.get_num_threads()} threads)"
     )
     storages = ("mcap", "sqlite3") if args.storage == "both" else (args.storage,)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_process_"))

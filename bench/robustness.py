@@ -38,11 +38,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from machine import describe  # bench/machine.py
 from node_latency import (  # bench/node_latency.py: the roles' plumbing
     cpu_seconds,
     init_rclpy,
     leave_cleanly,
-    machine,
     make_receiver_executor,
     qos,
     stop_event,
@@ -362,7 +362,7 @@ def orchestrate(args: argparse.Namespace) -> int:
     cpus = os.cpu_count() or 1
     flood_depths = [int(d) for d in args.flood_depths.split(",") if d.strip()]
     verdict: dict[str, bool] = {}
-    print(f"machine: {machine()}")
+    print(f"machine: {describe()}")
     with DomainLease() as lease:
         assert lease.domain_id is not None
         env = ros_environment(lease.domain_id, work / "ros_log")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -150,17 +151,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _failed() -> None:
-    try:
+    with suppress(OSError):  # a read-only install: --if-stale will try again
         (ahead.PACKAGE / FAILED).write_text(ahead.stamp())
-    except OSError:  # a read-only install: --if-stale will try again
-        pass
 
 
 def _forget_failure() -> None:
-    try:
+    with suppress(OSError):  # a read-only install, where the build itself will fail and say so
         (ahead.PACKAGE / FAILED).unlink(missing_ok=True)
-    except OSError:  # a read-only install, where the build itself will fail and say so
-        pass
 
 
 if __name__ == "__main__":

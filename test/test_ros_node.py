@@ -418,13 +418,14 @@ def test_diagnostics_count_rejections_by_reason(arm, restore):
 
 
 def test_an_input_that_reaches_the_node_late_is_rejected_and_the_next_timely_one_is_answered(arm, arm_model, restore):
-    """max_input_delay (5 ms here): an input stamped 50 ms earlier than the stream's usual (a backlog's) is late;
-    the stream's inputs around it are answered as usual (stamps here follow the wall clock, like a publisher's)."""
-    assert all(r.successful for r in arm.set(max_input_delay=0.005))
+    """max_input_delay: an input stamped 1 s earlier than the stream's usual (a backlog's) is late; the stream's
+    inputs around it are answered as usual (stamps here follow the wall clock, like a publisher's). The bound is
+    100 ms, far above a loaded machine's scheduling delays, so only the late input can exceed it."""
+    assert all(r.successful for r in arm.set(max_input_delay=0.1))
     names, q, qd, qdd = GOOD
     for _ in range(3):  # the usual delay of this stream
         arm.send(arm.state(names, q, qd, qdd, stamp_ns=time.time_ns()))
-    late = arm.state(names, q, qd, qdd, stamp_ns=time.time_ns() - 50_000_000)
+    late = arm.state(names, q, qd, qdd, stamp_ns=time.time_ns() - NS)
     out = arm.send_rejected(late, arm.state(names, q, qd, qdd, stamp_ns=time.time_ns()))
     assert_outputs_equal_core(out, arm_model, arm.joints, q, qd, qdd)
     assert "rejected a joint_states message: late: reached the node" in arm.process.output()

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from robot_dynamics.bags.bulk_reading import Columns, StorageFile
+from robot_dynamics.bags.mcap_bulk import MCAP_MESSAGE_HEADER, MCAP_MESSAGE_OPCODE
 
-MESSAGE_OPCODE = 0x05
 RECORD_HEAD = 9  # opcode 1, record length 8
-MESSAGE_HEAD = 22  # channel id 2, sequence 4, log time 8, publish time 8
+MESSAGE_HEAD = MCAP_MESSAGE_HEADER - RECORD_HEAD  # channel id 2, sequence 4, log time 8, publish time 8
 CHUNK_CRC_AT = RECORD_HEAD + 24  # message start, end, uncompressed size: then the uncompressed CRC
 CHUNK_DATA_AT = RECORD_HEAD + 40  # ... CRC 4, compression's length 4, compression, compressed size 8, data
 
@@ -96,7 +96,7 @@ def _walk(data: bytes, connections: dict[int, Any], low: int, high: int) -> Colu
             (length,) = length_of(data, at + 1)
             body = at + RECORD_HEAD
             at = body + length
-            if data[body - RECORD_HEAD] == MESSAGE_OPCODE:
+            if data[body - RECORD_HEAD] == MCAP_MESSAGE_OPCODE:
                 if length < MESSAGE_HEAD or at > end:
                     return None
                 channel, _, log_ns, _ = message_of(data, body)
