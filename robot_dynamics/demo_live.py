@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,7 +80,13 @@ class Received:
     terms: dict[str, dict[int, Any]] = field(default_factory=lambda: {name: {} for name in TERMS})
     effort_commands: list[list[float]] = field(default_factory=list)
     diagnostics: Any | None = None  # the node's latest /diagnostics
-    busy_diagnostics: Any | None = None  # its latest with inputs in the period
+    busy_diagnostics: deque[Any] = field(default_factory=lambda: deque(maxlen=3))  # the last 3 with inputs
+
+    def steady_diagnostics(self) -> Any | None:
+        """A period with inputs from start to end, to show the rate and timings of: not the first one with inputs
+        nor the last (each holds only part of a second of them), when there are three."""
+        busy = self.busy_diagnostics
+        return busy[-2] if len(busy) >= 3 else busy[-1] if busy else self.diagnostics
 
     def complete(self, stamp: int) -> bool:
         return stamp in self.torques and all(stamp in self.terms[name] for name in ("inertia", "coriolis", "gravity"))
@@ -131,7 +138,7 @@ class DemoClient:
             self.received.diagnostics = msg
             values = {kv.key: kv.value for kv in msg.status[0].values}
             if values.get("compute time p50 (us)", "n/a") != "n/a":
-                self.received.busy_diagnostics = msg  # the last period with inputs: its timings are the ones to show
+                self.received.busy_diagnostics.append(msg)
 
     def close(self) -> None:
         import rclpy
@@ -265,7 +272,7 @@ class DemoClient:
         core = model.inverse_dynamics(samples.q[ks], samples.qd[ks], samples.qdd[ks])
         error = float(np.max(np.abs(tau_node - np.clip(core.total, -model.effort_limits, model.effort_limits))))
         print(f"  {n} of {len(stamps)} inputs answered; max |τ(node) − τ(core, this process)| = {error:.1e} N·m")
-        last, busy = r.diagnostics, r.busy_diagnostics or r.diagnostics
+        last, busy = r.diagnostics, r.steady_diagnostics()
         if last is not None and busy is not None:
             d = {kv.key: kv.value for kv in busy.status[0].values}
             totals = {kv.key: kv.value for kv in last.status[0].values}

@@ -134,6 +134,8 @@ def test_replay_start_offset_remap_and_clock(ros_env, tmp_path):
         assert _stop(recorder) == 0
     finally:
         recorder.stop()
+    # The tool's own arguments never reach rcl, which would read FROM:=TO as its deprecated remap syntax.
+    assert "[rcl]" not in player.output(), player.output()
     got = read_topic(tmp_path / "rec", "/robot/joint_states")
     assert [d for _, d in got] == [d for _, d in read_topic(bag, "/joint_states")][25:]  # t = i / 50 ≥ 0.5 s
     from rosgraph_msgs.msg import Clock

@@ -51,3 +51,17 @@ def test_process_refuses_a_plot_or_csv_folder_that_does_not_exist_and_leaves_no_
         assert "does not exist" in capsys.readouterr().err
         assert not (tmp_path / "out").exists() and not (tmp_path / "nowhere").exists()
         assert not list(Path(tmp_path).glob(".*incomplete"))
+
+
+def test_the_demo_shows_the_rate_of_a_period_that_had_inputs_throughout():
+    """The first and the last diagnostics period with inputs hold only part of a second of them (the stream starts
+    and ends inside them): with three or more, the demo shows one from the middle."""
+    from robot_dynamics.demo_live import Received
+
+    r = Received()
+    assert r.steady_diagnostics() is None
+    r.diagnostics = "idle"
+    assert r.steady_diagnostics() == "idle"
+    for k, expected in enumerate(["p0", "p1", "p1", "p2", "p3"]):  # the only one, the last of two, then the middle
+        r.busy_diagnostics.append(f"p{k}")
+        assert r.steady_diagnostics() == expected

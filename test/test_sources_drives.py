@@ -30,9 +30,9 @@ def arm(tmp_path):
     return path
 
 
-def drive_file(tmp_path, text: str):
+def drive_file(tmp_path, text: str | bytes):
     path = tmp_path / "drives.yaml"
-    path.write_text(text)
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
     return path
 
 
@@ -99,7 +99,9 @@ def test_a_drive_file_replaces_a_dh_files_drives_joint_by_joint(tmp_path):
         ),
         ("drives: [shoulder]\n", r"a drive file is one mapping 'drives:' of joint name → its drive"),
         ("motors:\n  elbow: {armature: 1}\n", r"a drive file is one mapping 'drives:'"),
-        ("drives:\n  elbow: {armature: [1\n", r"not valid YAML at line"),
+        ("drives:\n  elbow: {armature: [1\n", r"not valid YAML at line 3, the end of the file: expected ','"),
+        ("drives:\n  elbow: {armature: [1}\n  shoulder: {}\n", r"not valid YAML at line 2: expected ','"),
+        (b"drives:\n  elbow: {viscous: 0.1} # caf\xe9\n", r"not UTF-8 text: byte 0xe9 on line 2"),  # Latin-1
     ],
 )
 def test_a_bad_drive_file_is_one_line_naming_the_file(tmp_path, arm, text, message):

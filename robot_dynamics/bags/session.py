@@ -21,7 +21,8 @@ def tool_node(name: str, *, spin: bool = True) -> Iterator[tuple[Any, Any]]:
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    # args=[]: rclpy would read sys.argv, and rcl takes a tool's FROM:=TO (replay --remap) for a remap of its own.
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
     try:
         node = rclpy.create_node(name, context=context)

@@ -23,11 +23,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from robot_dynamics.drives import Drives, checked_drives
 from robot_dynamics.errors import ModelError
 from robot_dynamics.model import RobotModel
+from robot_dynamics.sources.yaml_file import load_yaml
 
 FIELDS = ("gear_ratio", "rotor_inertia", "armature", "viscous", "coulomb")
 _TOP = ("drives",)
@@ -93,14 +93,7 @@ def with_joint_drives(model: RobotModel, given: Mapping[str, Mapping[str, float]
 def read_drive_file(path: str | Path, model: RobotModel) -> RobotModel:
     """The model with the drives a drive file gives (joints it does not list keep theirs)."""
     source = str(path)
-    try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ModelError(f"cannot read the drive file: {exc.strerror or exc}", source=source) from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ModelError(f"not valid YAML{at}: {getattr(exc, 'problem', exc)}", source=source) from None
+    data = load_yaml(path, "drive file")
     if not isinstance(data, dict) or set(map(str, data)) != set(_TOP) or not isinstance(data["drives"], dict):
         raise ModelError(
             "a drive file is one mapping 'drives:' of joint name → its drive (see the README)", source=source

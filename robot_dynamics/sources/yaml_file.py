@@ -17,15 +17,16 @@ from robot_dynamics.text import one_line
 MAX_PROBLEM = 160  # characters of PyYAML's own wording quoted in an error
 
 
-def load_yaml(path: str | Path) -> Any:
-    """The data of the YAML file at `path` (safe_load); ModelError(source=path) for any problem."""
+def load_yaml(path: str | Path, what: str = "file") -> Any:
+    """The data of the YAML file at `path` (safe_load); ModelError(source=path) for any problem, `what` naming the
+    kind of file where it cannot be read."""
     import yaml
 
     source = str(path)
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
-        raise ModelError(f"cannot read the file: {exc.strerror or exc}", source=source) from None
+        raise ModelError(f"cannot read the {what}: {exc.strerror or exc}", source=source) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -37,7 +38,9 @@ def load_yaml(path: str | Path) -> Any:
         return yaml.safe_load(text.removeprefix("\ufeff"))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
+        at = "" if mark is None else f" at line {mark.line + 1}"
+        if mark is not None and not text[mark.index :].strip():  # PyYAML counts the line after the last one
+            at += ", the end of the file"
         problem = getattr(exc, "problem", None) or str(exc)
         raise ModelError(f"not valid YAML{at}: {one_line(problem, limit=MAX_PROBLEM)}", source=source) from None
     except RecursionError:
