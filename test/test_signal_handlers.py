@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from robot_dynamics.bags.signals import GracefulStop
+from robot_dynamics.bags.signals import WAIT_STEP, GracefulStop
 from robot_dynamics.ros.running import StopRequest
 from robot_dynamics.sim.signals import Stopped, StopSignals, raise_if_stopped
 
@@ -70,16 +70,20 @@ def test_a_second_signal_stops_the_bag_tools_at_once_and_the_handlers_come_back(
     assert {sig: signal.getsignal(sig) for sig in previous} == previous
 
 
-def test_wait_sleeps_its_time_and_wakes_soon_after_a_signal():
-    """The bounds leave room for a loaded machine's stalls (~0.1 s seen here); a wait that missed the signal would
-    sleep its whole 10 s."""
-    with GracefulStop() as stop:
-        t0 = time.monotonic()
-        assert not stop.wait(0.05)  # no signal: at least the whole time
-        assert 0.05 <= time.monotonic() - t0 < 1.0
-        timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGTERM))
-        timer.start()
-        t0 = time.monotonic()
-        assert stop.wait(10.0)
-        assert time.monotonic() - t0 < 3.0
-        timer.join()
+def test_wait_sleeps_its_time_and_wakes_within_a_step_of_a_signal():
+    """Each bound applies to the best of three tries, so that one stall of a loaded machine (~0.1 s seen here) cannot
+    fail it; a wait that missed the signal would sleep its whole 10 s every time."""
+    slept, woke = [], []
+    for _ in range(3):
+        with GracefulStop() as stop:
+            t0 = time.monotonic()
+            assert not stop.wait(0.05)  # no signal: the whole time
+            slept.append(time.monotonic() - t0)
+            timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGTERM))
+            timer.start()
+            t0 = time.monotonic()
+            assert stop.wait(10.0)
+            woke.append(time.monotonic() - t0)
+            timer.join()
+    assert min(slept) >= 0.05 and min(slept) < 0.05 + WAIT_STEP + 0.05, slept  # no longer than a step past it
+    assert min(woke) < 0.1 + WAIT_STEP + 0.4, woke
