@@ -28,14 +28,14 @@ def load_yaml(path: str | Path, what: str = "file") -> Any:
     except OSError as exc:
         raise ModelError(f"cannot read the {what}: {exc.strerror or exc}", source=source) from None
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         line = data[: exc.start].count(b"\n") + 1
         raise ModelError(
             f"not UTF-8 text: byte 0x{data[exc.start]:02x} on line {line} is not valid UTF-8", source=source
         ) from None
     try:
-        return yaml.safe_load(text.removeprefix("\ufeff"))
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = "" if mark is None else f" at line {mark.line + 1}"
