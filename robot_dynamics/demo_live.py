@@ -98,15 +98,14 @@ class DemoClient:
     def __init__(self, joints: list[str], depth: int) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
+        from robot_dynamics.ros.context import own_context
         from robot_dynamics.ros.running import make_executor
 
         self.joints = joints
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays Python's
+        self.context = own_context()
         self.node = rclpy.create_node("demo_client", namespace=NAMESPACE, context=self.context)
         # The node's own executor choice (EventsExecutor, spin_once only): five outputs per input are many callbacks.
         self.executor = make_executor("events", self.context)

@@ -18,11 +18,10 @@ def tool_node(name: str, *, spin: bool = True) -> Iterator[tuple[Any, Any]]:
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    context = rclpy.Context()
-    # args=[]: rclpy would read sys.argv, and rcl takes a tool's FROM:=TO (replay --remap) for a remap of its own.
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    from robot_dynamics.ros.context import own_context
+
+    context = own_context()
     node = executor = None
     try:
         node = rclpy.create_node(name, context=context)

@@ -7,6 +7,8 @@
 - `model_file`: where the model comes from (model_file, robot_description), package:// URIs;
 - `messages`: rclpy message adapters (message classes, rclpy's deserializer as a reference, JointState ↔ arrays);
 - `diagnostics`: counters, timing percentiles, throttled warnings, the DiagnosticArray;
+- `context`: the rclpy context of a tool's own (bag tools, sim, demo client), without sys.argv or rclpy's signal
+  handlers;
 - `processes`: an isolated ROS environment and node subprocesses, for the demo, the benchmark and the tests;
 - `executable`: the `inverse_dynamics_node` entry point (`--help` without loading ROS), `trajectory`: the
   joint_trajectory path, `timeout`: the input timeout's timer, commands, log lines and diagnostics.

@@ -74,14 +74,14 @@ class Bridge:
     def __init__(self, topics: Topics, joint_names: Sequence[str], depth: int = 10) -> None:
         import rclpy
         from rclpy.experimental import EventsExecutor
-        from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
 
+        from robot_dynamics.ros.context import own_context
+
         self.topics = topics
         self.joint_names = list(joint_names)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C stays Python's
+        self.context = own_context()
         self.node = rclpy.create_node("mujoco_sim", namespace=topics.namespace, context=self.context)
         # EventsExecutor: the cheaper one, driven by spin_once (its spin() does not dispatch in these wheels)
         self.executor = EventsExecutor(context=self.context)
