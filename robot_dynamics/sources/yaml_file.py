@@ -38,9 +38,11 @@ def load_yaml(path: str | Path, what: str = "file") -> Any:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        at = "" if mark is None else f" at line {mark.line + 1}"
-        if mark is not None and not text[mark.index :].strip():  # PyYAML counts the line after the last one
-            at += ", the end of the file"
+        at = ""
+        if mark is not None:
+            at = f" at line {mark.line + 1}"
+            if not text[mark.index :].strip():  # PyYAML counts the line after the last one
+                at += ", the end of the file"
         problem = getattr(exc, "problem", None) or str(exc)
         raise ModelError(f"not valid YAML{at}: {one_line(problem, limit=MAX_PROBLEM)}", source=source) from None
     except RecursionError:
